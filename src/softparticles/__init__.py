@@ -1,0 +1,24 @@
+"""softparticles: dynamics and rheology of soft (neo-Hookean) particles in viscous flow.
+
+The theory is Gao, Hu & Ponte Castañeda, J. Fluid Mech. 2011. Importing the package compiles
+nothing: numba kernels are compiled (or loaded from the cache) on first use.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+__all__ = ["__version__", "shape_tensors", "simulate"]
+
+
+def __getattr__(name):
+    # Lazy imports keep ``import softparticles`` fast and compilation-free.
+    if name == "simulate":
+        from .api import simulate
+
+        return simulate
+    if name == "shape_tensors":
+        from .tensors import shape_tensors
+
+        return shape_tensors
+    raise AttributeError(f"module 'softparticles' has no attribute {name!r}")

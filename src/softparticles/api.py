@@ -1,0 +1,241 @@
+"""``simulate``: one particle's trajectory as a pandas DataFrame."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pandas as pd
+
+from . import checks
+from .flows import resolve_flow
+
+SHAPE_TENSOR_METHODS = {"closed_form": 0, "quadrature": 1}
+STATUS_NAMES = ("success", "max_steps", "step_underflow", "non_finite")
+
+
+class IntegrationWarning(UserWarning):
+    """The integration stopped before ``t_end`` (see ``DataFrame.attrs['status']``)."""
+
+
+def initial_state(dim, axes, frame, tau0=None):
+    """Initial ODE state ``(Psi, tau)`` and labelled log squared axes for the kernels.
+
+    Parameters
+    ----------
+    dim : int
+    axes : float64[dim]
+        Semi-axes a, b[, c].
+    frame : float64[3, 3]
+        Columns are the directions of a, b, c.
+    tau0 : float64[3, 3], optional
+        Initial extra stress (lab frame); zero by default.
+
+    Returns
+    -------
+    y0 : float64[6] or float64[12]
+    mu0 : float64[3]
+        ``2 log(axes)`` (third entry 0 in 2-D).
+    """
+    mu0 = np.zeros(3)
+    mu0[:dim] = 2.0 * np.log(axes)
+    psi = frame @ np.diag(mu0) @ frame.T
+    tau = np.zeros((3, 3)) if tau0 is None else tau0
+    if dim == 2:
+        y0 = np.array([psi[0, 0], psi[1, 1], psi[0, 1], tau[0, 0], tau[1, 1], tau[0, 1]])
+    else:
+        idx = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+        y0 = np.array([psi[i, j] for i, j in idx] + [tau[i, j] for i, j in idx])
+    return y0, mu0
+
+
+def simulate(
+    G,
+    flow="shear",
+    *,
+    velocity_gradient=None,
+    lam=None,
+    axes=None,
+    orientation=None,
+    t_end=50.0,
+    t_eval=None,
+    n_out=501,
+    rtol=1e-8,
+    atol=1e-10,
+    dim=3,
+    tau0=None,
+    h_max=math.inf,
+    max_steps=2_000_000,
+    shape_tensors="closed_form",
+):
+    """Integrate one elastic particle in a uniform flow and return its trajectory.
+
+    Parameters
+    ----------
+    G : float
+        Ratio of viscous to elastic stress, ``mu_f * rate / eta_s`` (2.13); > 0.
+    flow : str
+        Named flow at unit rate: ``"shear"`` (u1 = x2), ``"planar_extension"``,
+        ``"uniaxial_extension"``, ``"biaxial_extension"`` or ``"mixed"`` (needs ``lam``).
+    velocity_gradient : array_like, optional
+        Any traceless ``L0[i, j] = du_i/dx_j`` (3x3, or 2x2 with ``dim=2``) instead of ``flow``.
+    lam : float, optional
+        Flow-type parameter of ``"mixed"``: ``L0 = [[0, 1, 0], [lam, 0, 0], [0, 0, 0]]``.
+    axes : sequence of float, optional
+        Initial, stress-free semi-axes (a, b[, c]); a sphere (circle) by default.
+    orientation : array_like, optional
+        Initial directions of axes a, b, c as the columns of a rotation matrix, or angles
+        ``(theta, phi, psi)`` in radians with ``R = Rz(theta) Ry(-phi) Rx(psi)`` (``theta`` only
+        in 2-D).
+    t_end : float
+        Final time (units of 1/rate).
+    t_eval : array_like, optional
+        Output times in [0, t_end]; ``n_out`` evenly spaced times by default.
+    n_out : int
+        Number of output times when ``t_eval`` is not given.
+    rtol, atol : float
+        Tolerances of the Dormand-Prince 5(4) error control.
+    dim : int
+        3 for an ellipsoid, 2 for an elliptic cylinder in the x1-x2 plane.
+    tau0 : array_like, optional
+        Initial extra stress (lab frame); ``I + G tau0`` must be positive definite.
+    h_max : float
+        Largest step.
+    max_steps : int
+        Budget of attempted steps.
+    shape_tensors : str
+        ``"closed_form"`` (Carlson integrals) or ``"quadrature"`` (eq. 3.17 on the sphere,
+        slow, for cross-checks; 3-D only).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per output time; columns documented in the README ("Output columns").
+        ``attrs`` holds ``status``, ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
+        ``velocity_gradient``.
+    """
+    from .kernels.trajectory import integrate_trajectory  # compiled on first use
+
+    dim = checks.dimension(dim)
+    G = checks.positive_float(G, "G")
+    l0 = resolve_flow(flow, lam, velocity_gradient, dim)
+    axes = checks.semi_axes(np.ones(dim) if axes is None else axes, dim)
+    frame = checks.orientation(orientation, dim)
+    t_end = checks.positive_float(t_end, "t_end")
+    rtol = checks.positive_float(rtol, "rtol")
+    atol = checks.positive_float(atol, "atol")
+    if rtol < 1e-14:
+        raise ValueError(f"rtol: below 1e-14 is beyond double precision, got {rtol}")
+    h_max = float(h_max)
+    if not h_max > 0.0:
+        raise ValueError(f"h_max: must be > 0, got {h_max}")
+    max_steps = checks.positive_int(max_steps, "max_steps")
+    if shape_tensors not in SHAPE_TENSOR_METHODS:
+        raise ValueError(
+            f"shape_tensors: expected one of {', '.join(SHAPE_TENSOR_METHODS)}, "
+            f"got {shape_tensors!r}"
+        )
+    if t_eval is None:
+        n_out = checks.positive_int(n_out, "n_out")
+        t_out = np.linspace(0.0, t_end, max(n_out, 2))
+    else:
+        t_out = np.asarray(t_eval, dtype=float).reshape(-1)
+        if t_out.size == 0 or not np.all(np.isfinite(t_out)):
+            raise ValueError("t_eval: must be a non-empty array of finite times")
+        if np.any(np.diff(t_out) < 0.0) or t_out[0] < 0.0 or t_out[-1] > t_end:
+            raise ValueError("t_eval: times must be non-decreasing and lie in [0, t_end]")
+        if t_out[-1] < t_end:
+            t_out = np.append(t_out, t_end)
+            extra_row = True
+        else:
+            extra_row = False
+    if t_eval is None:
+        extra_row = False
+    if tau0 is not None:
+        tau0 = checks.symmetric_tensor(tau0, dim, "tau0")
+        finger = np.eye(dim) + G * tau0[:dim, :dim]
+        if np.min(np.linalg.eigvalsh(finger)) <= 0.0:
+            raise ValueError("tau0: I + G tau0 must be positive definite (a neo-Hookean stress)")
+
+    y0, mu0 = initial_state(dim, axes, frame, tau0)
+    n_state = y0.size
+    m = t_out.size
+    y_out = np.full((m, n_state), np.nan)
+    frame_out = np.full((m, 3, 3), np.nan)
+    mu_out = np.full((m, 3), np.nan)
+    xi_out = np.full((m, 3, 3), np.nan)
+    theta_out = np.full(m, np.nan)
+    stats = np.zeros(4, dtype=np.int64)
+    status = integrate_trajectory(
+        dim, l0, 2.0 / G, SHAPE_TENSOR_METHODS[shape_tensors], y0, frame, mu0, t_out, rtol,
+        atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out, stats,
+    )
+    rows = int(stats[3]) - (1 if extra_row and stats[3] == m else 0)
+    df = trajectory_frame(dim, l0, t_out[:rows], y_out[:rows], frame_out[:rows], mu_out[:rows],
+                          xi_out[:rows], theta_out[:rows])
+    df.attrs.update(
+        status=STATUS_NAMES[status], n_steps=int(stats[0]), n_rejected=int(stats[1]),
+        n_rhs=int(stats[2]), G=G, dim=dim, velocity_gradient=l0.tolist(),
+    )
+    if status != 0:
+        warnings.warn(
+            f"integration stopped at t = {t_out[stats[3] - 1] if stats[3] else 0.0:.6g} "
+            f"with status {STATUS_NAMES[status]!r}; the trajectory is truncated",
+            IntegrationWarning,
+            stacklevel=2,
+        )
+    return df
+
+
+DEGENERATE = 1e-9
+
+
+def trajectory_frame(dim, l0, t, y, frame, mu, xi, theta):
+    """Assemble the output DataFrame from the kernel's per-row arrays."""
+    n = t.size
+    axes = np.exp(0.5 * mu)
+    a, b = axes[:, 0], axes[:, 1]
+    nan = np.full(n, np.nan)
+    c = axes[:, 2] if dim == 3 else nan
+    cols = {"t": t, "a": a, "b": b, "c": c, "omega1": b / a, "omega2": c / a if dim == 3 else nan}
+    # Angles are undefined for an axis that equals another in length.
+    a_degenerate = np.abs(mu[:, 0] - mu[:, 1]) < DEGENERATE
+    if dim == 3:
+        a_degenerate |= np.abs(mu[:, 0] - mu[:, 2]) < DEGENERATE
+        bc_degenerate = a_degenerate | (np.abs(mu[:, 1] - mu[:, 2]) < DEGENERATE)
+    cols["theta"] = np.where(a_degenerate, np.nan, theta)
+    if dim == 3:
+        cols["phi"] = np.where(a_degenerate, np.nan,
+                               np.arcsin(np.clip(frame[:, 2, 0], -1.0, 1.0)))
+        cols["psi"] = np.where(bc_degenerate, np.nan,
+                               np.arctan2(frame[:, 2, 1], frame[:, 2, 2]))
+    else:
+        cols["phi"] = nan
+        cols["psi"] = nan
+    cols["D"] = (a - b) / (a + b)
+
+    shape = np.einsum("nij,nj,nkj->nik", frame, np.exp(mu), frame)
+    tau = np.zeros((n, 3, 3))
+    if dim == 2:
+        tau[:, 0, 0], tau[:, 1, 1] = y[:, 3], y[:, 4]
+        tau[:, 0, 1] = tau[:, 1, 0] = y[:, 5]
+    else:
+        for k, (i, j) in enumerate(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))):
+            tau[:, i, j] = tau[:, j, i] = y[:, 6 + k]
+    tau_body = np.einsum("nai,nab,nbj->nij", frame, tau, frame)
+    lab = ("1", "2", "3")
+    body = ("a", "b", "c")
+    pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+    for name, arr, labels in (("A", shape, lab), ("tau", tau, lab), ("tau", tau_body, body),
+                              ("Xi", xi, lab)):
+        for i, j in pairs:
+            col = arr[:, i, j]
+            if dim == 2 and (i == 2 or j == 2):
+                col = nan
+            cols[f"{name}_{labels[i]}{labels[j]}"] = col
+    d0_12 = 0.5 * (l0[0, 1] + l0[1, 0])
+    cols["mu_int"] = xi[:, 0, 1] / (2.0 * d0_12) if d0_12 != 0.0 else nan
+    cols["N1"] = xi[:, 0, 0] - xi[:, 1, 1]
+    cols["N2"] = xi[:, 1, 1] - xi[:, 2, 2] if dim == 3 else nan
+    return pd.DataFrame(cols)

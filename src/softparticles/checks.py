@@ -1,0 +1,135 @@
+"""Argument checks shared by the Python API, the CLI and study files.
+
+Every check raises ``ValueError`` whose message starts with the name of the offending argument,
+before any compiled code runs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def positive_float(value, name: str) -> float:
+    """A finite number > 0."""
+    out = finite_float(value, name)
+    if out <= 0.0:
+        raise ValueError(f"{name}: must be > 0, got {out}")
+    return out
+
+
+def finite_float(value, name: str) -> float:
+    """A finite real number (bools refused)."""
+    if isinstance(value, bool):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise ValueError(f"{name}: must be finite, got {out}")
+    return out
+
+
+def positive_int(value, name: str) -> int:
+    """An integer >= 1."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}: expected an integer, got {value!r}")
+    if value < 1:
+        raise ValueError(f"{name}: must be >= 1, got {value}")
+    return int(value)
+
+
+def dimension(value) -> int:
+    """2 or 3."""
+    if isinstance(value, bool) or value not in (2, 3):
+        raise ValueError(f"dim: must be 2 or 3, got {value!r}")
+    return int(value)
+
+
+def semi_axes(value, dim: int, name: str = "axes") -> np.ndarray:
+    """Initial semi-axes (a, b[, c]): ``dim`` finite positive numbers."""
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected {dim} positive numbers, got {value!r}") from None
+    if arr.size != dim:
+        raise ValueError(f"{name}: expected {dim} semi-axes for dim={dim}, got {arr.size}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
+        raise ValueError(f"{name}: semi-axes must be finite and > 0, got {arr.tolist()}")
+    return arr
+
+
+def rotation_from_angles(theta: float, phi: float = 0.0, psi: float = 0.0) -> np.ndarray:
+    """Rotation ``Rz(theta) @ Ry(-phi) @ Rx(psi)`` (radians).
+
+    Its first column, the direction of axis a, has azimuth theta in the x1-x2 plane and
+    elevation phi towards x3; psi rolls axes b and c about a.
+    """
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(phi), math.sin(phi)
+    cs, ss = math.cos(psi), math.sin(psi)
+    rz = np.array([[ct, -st, 0.0], [st, ct, 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[cp, 0.0, -sp], [0.0, 1.0, 0.0], [sp, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cs, -ss], [0.0, ss, cs]])
+    return rz @ ry @ rx
+
+
+def orientation(value, dim: int, name: str = "orientation") -> np.ndarray:
+    """Initial frame as a 3x3 rotation whose columns are the directions of axes a, b, c.
+
+    Accepts None (axes along x1, x2, x3), a rotation matrix (2x2 in 2-D, or 3x3), or angles in
+    radians: ``theta`` (2-D, a number or 1-tuple) or ``(theta, phi, psi)`` (3-D; shorter tuples
+    pad with zeros), see :func:`rotation_from_angles`.
+    """
+    if value is None:
+        return np.eye(3)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a rotation matrix or angles, got {value!r}") from None
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: contains NaN or inf")
+    if arr.ndim <= 1:
+        angles = arr.reshape(-1)
+        if dim == 2 and angles.size != 1:
+            raise ValueError(f"{name}: in 2-D give one angle theta, got {angles.size} values")
+        if angles.size > 3 or angles.size == 0:
+            raise ValueError(f"{name}: expected 1 to 3 angles (theta, phi, psi), got {angles.size}")
+        padded = np.zeros(3)
+        padded[: angles.size] = angles
+        return rotation_from_angles(*padded)
+    if arr.shape == (2, 2):
+        if dim != 2:
+            raise ValueError(f"{name}: a 2x2 rotation needs dim=2")
+        full = np.eye(3)
+        full[:2, :2] = arr
+        arr = full
+    elif arr.shape != (3, 3):
+        raise ValueError(f"{name}: expected a 3x3 rotation matrix, got shape {arr.shape}")
+    if np.max(np.abs(arr.T @ arr - np.eye(3))) > 1e-8:
+        raise ValueError(f"{name}: the matrix is not orthogonal (columns must be orthonormal)")
+    if np.linalg.det(arr) < 0.0:
+        raise ValueError(f"{name}: the matrix is a reflection (det = -1); give a rotation")
+    if dim == 2 and (np.any(arr[2, :2] != 0.0) or np.any(arr[:2, 2] != 0.0)):
+        raise ValueError(f"{name}: a 2-D particle can only be rotated about x3")
+    return arr
+
+
+def symmetric_tensor(value, dim: int, name: str) -> np.ndarray:
+    """A symmetric dim x dim (or 3x3) matrix, returned as 3x3."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == (dim, dim):
+        full = np.zeros((3, 3))
+        full[:dim, :dim] = arr
+        arr = full
+    if arr.shape != (3, 3):
+        raise ValueError(f"{name}: expected a {dim}x{dim} symmetric matrix, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: contains NaN or inf")
+    if np.max(np.abs(arr - arr.T)) > 1e-12 * max(1.0, float(np.max(np.abs(arr)))):
+        raise ValueError(f"{name}: must be symmetric")
+    if dim == 2 and (np.any(arr[2, :] != 0.0) or np.any(arr[:, 2] != 0.0)):
+        raise ValueError(f"{name}: a 2-D stress has no x3 components")
+    return 0.5 * (arr + arr.T)

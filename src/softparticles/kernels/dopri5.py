@@ -1,0 +1,204 @@
+"""Explicit adaptive Dormand-Prince 5(4) stepper, inlined with the particle right-hand side.
+
+Coefficients: Dormand & Prince (1980); the error estimate, the PI step controller, the initial
+step heuristic and the fourth-order continuous extension follow Hairer, Norsett & Wanner,
+*Solving ODEs I*, sec. II.4-II.6 (``DOPRI5``); the dense-output polynomial is the one of
+Shampine (1986) used by scipy's ``RK45``. First-same-as-last: the seventh stage of an accepted
+step is the first of the next, so a step costs six right-hand-side evaluations.
+
+All work arrays are passed in: a step allocates nothing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import jit
+from .model import rhs
+
+STATUS_SUCCESS = 0
+STATUS_MAX_STEPS = 1
+STATUS_STEP_UNDERFLOW = 2
+STATUS_NON_FINITE = 3
+STATUS_NAMES = ("success", "max_steps", "step_underflow", "non_finite")
+
+N_STAGES = 7
+
+# Butcher tableau.
+C2, C3, C4, C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
+A21 = 1.0 / 5.0
+A31, A32 = 3.0 / 40.0, 9.0 / 40.0
+A41, A42, A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
+A51, A52, A53, A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
+A61, A62, A63, A64, A65 = (
+    9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0
+)
+B1, B3, B4, B5, B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
+# Fifth- minus fourth-order weights (error estimate).
+E1, E3, E4, E5, E6, E7 = (
+    -71.0 / 57600.0, 71.0 / 16695.0, -71.0 / 1920.0, 17253.0 / 339200.0, -22.0 / 525.0, 1.0 / 40.0
+)
+
+# Dense output: y(t + s h) = y + h sum_i K_i (P_i1 s + P_i2 s^2 + P_i3 s^3 + P_i4 s^4).
+DENSE_P = np.array([
+    [1.0, -8048581381.0 / 2820520608.0, 8663915743.0 / 2820520608.0,
+     -12715105075.0 / 11282082432.0],
+    [0.0, 0.0, 0.0, 0.0],
+    [0.0, 131558114200.0 / 32700410799.0, -68118460800.0 / 10900136933.0,
+     87487479700.0 / 32700410799.0],
+    [0.0, -1754552775.0 / 470086768.0, 14199869525.0 / 1410260304.0,
+     -10690763975.0 / 1880347072.0],
+    [0.0, 127303824393.0 / 49829197408.0, -318862633887.0 / 49829197408.0,
+     701980252875.0 / 199316789632.0],
+    [0.0, -282668133.0 / 205662961.0, 2019193451.0 / 616988883.0, -1453857185.0 / 822651844.0],
+    [0.0, 40617522.0 / 29380423.0, -110615467.0 / 29380423.0, 69997945.0 / 29380423.0],
+])
+
+# PI step-size control (Hairer's DOPRI5 defaults).
+SAFETY = 0.9
+FAC_MIN = 0.2
+FAC_MAX = 10.0
+BETA = 0.04
+EXPO1 = 0.2 - 0.75 * BETA
+ERR_OLD_FLOOR = 1e-4
+
+
+@jit
+def error_norm(y, y_new, err, rtol, atol):
+    """RMS norm of ``err`` scaled by ``atol + rtol * max(|y|, |y_new|)``."""
+    n = y.shape[0]
+    acc = 0.0
+    for i in range(n):
+        sc = atol + rtol * max(abs(y[i]), abs(y_new[i]))
+        r = err[i] / sc
+        acc += r * r
+    return math.sqrt(acc / n)
+
+
+@jit
+def dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, rtol, atol):
+    """One Dormand-Prince step of size h from y; returns the scaled error norm.
+
+    Parameters
+    ----------
+    dim, l0, two_over_g, pr_method, ws
+        Model arguments, passed on to :func:`softparticles.kernels.model.rhs`.
+    y : float64[n]
+        State at the start of the step.
+    h : float
+        Step size.
+    k : float64[7, n]
+        Stage derivatives; ``k[0]`` must hold f(y) on entry. On return ``k[6]`` is f(y_new).
+    y_new, y_tmp : float64[n]
+        Output state and scratch (``y_tmp`` is left holding the error estimate).
+    rtol, atol : float
+        Tolerances of the error norm.
+    """
+    n = y.shape[0]
+    for i in range(n):
+        y_tmp[i] = y[i] + h * A21 * k[0, i]
+    rhs(dim, y_tmp, k[1], l0, two_over_g, pr_method, ws)
+    for i in range(n):
+        y_tmp[i] = y[i] + h * (A31 * k[0, i] + A32 * k[1, i])
+    rhs(dim, y_tmp, k[2], l0, two_over_g, pr_method, ws)
+    for i in range(n):
+        y_tmp[i] = y[i] + h * (A41 * k[0, i] + A42 * k[1, i] + A43 * k[2, i])
+    rhs(dim, y_tmp, k[3], l0, two_over_g, pr_method, ws)
+    for i in range(n):
+        y_tmp[i] = y[i] + h * (A51 * k[0, i] + A52 * k[1, i] + A53 * k[2, i] + A54 * k[3, i])
+    rhs(dim, y_tmp, k[4], l0, two_over_g, pr_method, ws)
+    for i in range(n):
+        y_tmp[i] = y[i] + h * (
+            A61 * k[0, i] + A62 * k[1, i] + A63 * k[2, i] + A64 * k[3, i] + A65 * k[4, i]
+        )
+    rhs(dim, y_tmp, k[5], l0, two_over_g, pr_method, ws)
+    for i in range(n):
+        y_new[i] = y[i] + h * (
+            B1 * k[0, i] + B3 * k[2, i] + B4 * k[3, i] + B5 * k[4, i] + B6 * k[5, i]
+        )
+    rhs(dim, y_new, k[6], l0, two_over_g, pr_method, ws)
+    for i in range(n):
+        y_tmp[i] = h * (
+            E1 * k[0, i] + E3 * k[2, i] + E4 * k[3, i] + E5 * k[4, i] + E6 * k[5, i]
+            + E7 * k[6, i]
+        )
+    return error_norm(y, y_new, y_tmp, rtol, atol)
+
+
+@jit
+def dense_output(s, h, y, k, out):
+    """Fourth-order continuous extension at ``t + s h``, 0 <= s <= 1, of the last step."""
+    n = y.shape[0]
+    s2 = s * s
+    s3 = s2 * s
+    s4 = s3 * s
+    for i in range(n):
+        acc = 0.0
+        for j in range(N_STAGES):
+            acc += k[j, i] * (
+                DENSE_P[j, 0] * s + DENSE_P[j, 1] * s2 + DENSE_P[j, 2] * s3 + DENSE_P[j, 3] * s4
+            )
+        out[i] = y[i] + h * acc
+
+
+@jit
+def all_finite(y):
+    """True when every entry of y is finite."""
+    for i in range(y.shape[0]):
+        if not math.isfinite(y[i]):
+            return False
+    return True
+
+
+@jit
+def initial_step(dim, l0, two_over_g, pr_method, ws, y, f0, span, rtol, atol, y_tmp, f1):
+    """Initial step size by Hairer's heuristic (Solving ODEs I, II.4), order 5 method."""
+    n = y.shape[0]
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sc = atol + rtol * abs(y[i])
+        d0 += (y[i] / sc) ** 2
+        d1 += (f0[i] / sc) ** 2
+    d0 = math.sqrt(d0 / n)
+    d1 = math.sqrt(d1 / n)
+    if d0 < 1e-5 or d1 < 1e-5:
+        h0 = 1e-6
+    else:
+        h0 = 0.01 * d0 / d1
+    h0 = min(h0, span)
+    for i in range(n):
+        y_tmp[i] = y[i] + h0 * f0[i]
+    rhs(dim, y_tmp, f1, l0, two_over_g, pr_method, ws)
+    d2 = 0.0
+    for i in range(n):
+        sc = atol + rtol * abs(y[i])
+        d2 += ((f1[i] - f0[i]) / sc) ** 2
+    d2 = math.sqrt(d2 / n) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** 0.2
+    return min(100.0 * h0, h1, span)
+
+
+@jit
+def next_step_size(h, err, err_old, rejected_last):
+    """PI controller: the size of the next step after an accepted one (err <= 1)."""
+    fac11 = err ** EXPO1
+    fac = fac11 / err_old ** BETA
+    fac = min(1.0 / FAC_MIN, max(1.0 / FAC_MAX, fac / SAFETY))
+    h_new = h / fac
+    if rejected_last:
+        h_new = min(h_new, h)
+    return h_new
+
+
+@jit
+def retry_step_size(h, err):
+    """Smaller step after a rejected one (err > 1), or after a non-finite stage (err = inf)."""
+    if not math.isfinite(err):
+        return h * FAC_MIN
+    return h / min(1.0 / FAC_MIN, err ** EXPO1 / SAFETY)

@@ -1,0 +1,294 @@
+"""Right-hand side of the particle ODEs, eqs. (3.19), (3.20), (4.1)-(4.4).
+
+State (lab frame, unique components of symmetric tensors):
+
+* 3-D, 12 values: ``Psi = log A`` as (11, 22, 33, 12, 13, 23), then the extra stress ``tau`` in
+  the same order.
+* 2-D, 6 values: ``Psi`` as (11, 22, 12), then ``tau`` as (11, 22, 12).
+
+``A`` is the particle's shape tensor, particle = {x : x^T A^-1 x <= 1}, so its eigenvalues are the
+squared semi-axes and its eigenvectors the axes' directions. ``A`` obeys
+``dA/dt = L^p A + A L^pT`` — the content of (4.1)-(4.3) without the (1 - omega^2) singularity of
+the spin (4.3) — and ``Psi = log A`` keeps every axis to relative accuracy even at aspect ratios
+of 1e3, with ``tr Psi = log det A`` an exactly linear (so exactly conserved) invariant.
+
+In the principal frame of ``A`` (eigenvalues ``exp(mu_i)``) the Daleckii-Krein formula gives
+``dPsi'_ii = 2 D'_ii`` and, for i != j, with ``d = mu_i - mu_j``,
+``dPsi'_ij = D'_ij * d * coth(d / 2) - W'_ij * d``, regular for a sphere (d -> 0).
+Everything else is computed in that frame too, where P and R are orthotropic:
+
+* (3.19) ``(I - 2P) D' = D0' - P tau'`` — a 3x3 solve on the diagonal, scalar off it;
+* (3.16)/(3.18)/(3.20) ``W' = W0' - R (tau' - 2 D')``;
+* (4.4) ``dtau'/dt = L' tau' + tau' L'^T + (2/G) D'`` with ``L' = D' + W'``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import jit
+from .linalg import eigh3, from_frame, solve3, to_frame
+from .shape_tensors import (
+    PAIR_I,
+    PAIR_J,
+    shape_coefficients_2d,
+    shape_coefficients_3d,
+    shape_coefficients_quadrature_3d,
+)
+
+PR_CLOSED_FORM = 0
+PR_QUADRATURE = 1
+
+N_STATE_3D = 12
+N_STATE_2D = 6
+
+
+@jit
+def new_workspace():
+    """Scratch arrays for one right-hand side (allocate once per thread, reuse every step).
+
+    Returns a tuple ``(q, mu, d_p, w_p, psi, tau, x, y, dpsi, dtau, p, ps, rs, s1, s2, s3)``.
+    After :func:`rhs_3d`/:func:`rhs_2d`, ``q`` holds the principal axes (columns), ``mu`` the
+    logs of the squared semi-axes, ``d_p`` and ``w_p`` the particle strain rate and vorticity in
+    the principal frame.
+    """
+    return (
+        np.zeros((3, 3)),
+        np.zeros(3),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros(3),
+        np.zeros(3),
+        np.zeros(3),
+        np.zeros(3),
+        np.zeros(3),
+    )
+
+
+@jit
+def _d_coth_half(d):
+    """``d * coth(d / 2)``, its limit 2 at d = 0 taken by the Taylor series."""
+    if abs(d) < 1e-3:
+        d2 = d * d
+        return 2.0 + d2 / 6.0 - d2 * d2 / 360.0
+    return d / math.tanh(0.5 * d)
+
+
+@jit
+def unpack_sym3(y, offset, m):
+    """Unique components (11, 22, 33, 12, 13, 23) at ``y[offset:]`` into a 3x3 matrix."""
+    m[0, 0] = y[offset]
+    m[1, 1] = y[offset + 1]
+    m[2, 2] = y[offset + 2]
+    m[0, 1] = y[offset + 3]
+    m[1, 0] = y[offset + 3]
+    m[0, 2] = y[offset + 4]
+    m[2, 0] = y[offset + 4]
+    m[1, 2] = y[offset + 5]
+    m[2, 1] = y[offset + 5]
+
+
+@jit
+def pack_sym3(m, y, offset):
+    """Inverse of :func:`unpack_sym3` (symmetrising)."""
+    y[offset] = m[0, 0]
+    y[offset + 1] = m[1, 1]
+    y[offset + 2] = m[2, 2]
+    y[offset + 3] = 0.5 * (m[0, 1] + m[1, 0])
+    y[offset + 4] = 0.5 * (m[0, 2] + m[2, 0])
+    y[offset + 5] = 0.5 * (m[1, 2] + m[2, 1])
+
+
+@jit
+def unpack_sym2(y, offset, m):
+    """Unique components (11, 22, 12) at ``y[offset:]`` into the upper-left 2x2 of ``m``."""
+    m[0, 0] = y[offset]
+    m[1, 1] = y[offset + 1]
+    m[0, 1] = y[offset + 2]
+    m[1, 0] = y[offset + 2]
+
+
+@jit
+def pack_sym2(m, y, offset):
+    """Inverse of :func:`unpack_sym2` (symmetrising)."""
+    y[offset] = m[0, 0]
+    y[offset + 1] = m[1, 1]
+    y[offset + 2] = 0.5 * (m[0, 1] + m[1, 0])
+
+
+@jit
+def rhs_3d(y, dydt, l0, two_over_g, pr_method, ws):
+    """Time derivative of the 3-D state ``(Psi, tau)``.
+
+    Parameters
+    ----------
+    y : float64[12]
+        State, see the module docstring.
+    dydt : float64[12]
+        Output derivative.
+    l0 : float64[3, 3]
+        Far-field velocity gradient, ``l0[i, j] = du_i/dx_j`` (traceless).
+    two_over_g : float
+        ``2 / G`` (eq. 4.4).
+    pr_method : int
+        ``PR_CLOSED_FORM`` or ``PR_QUADRATURE``.
+    ws : tuple
+        From :func:`new_workspace`.
+    """
+    q, mu, d_p, w_p, psi, tau, x, t_p, dpsi, dtau, p, ps, rs, s1, s2, s3 = ws
+    unpack_sym3(y, 0, psi)
+    unpack_sym3(y, 6, tau)
+    eigh3(psi, mu, q)
+
+    # Squared semi-axes scaled to unit geometric mean: P, R depend on ratios only.
+    mean_mu = (mu[0] + mu[1] + mu[2]) / 3.0
+    for i in range(3):
+        s1[i] = math.exp(mu[i] - mean_mu)
+    if pr_method == PR_QUADRATURE:
+        shape_coefficients_quadrature_3d(s1, p, ps, rs, s2)
+    else:
+        shape_coefficients_3d(s1, p, ps, rs, s2, s3)
+
+    to_frame(q, l0, x, 3)  # L0' (D0' + W0')
+    to_frame(q, tau, t_p, 3)  # tau'
+
+    # (3.19), diagonal: (delta_ik - 2 P_iikk) D'_kk = D0'_ii - P_iikk tau'_kk.
+    for i in range(3):
+        acc = x[i, i]
+        for k in range(3):
+            acc -= p[i, k] * t_p[k, k]
+            psi[i, k] = (1.0 if i == k else 0.0) - 2.0 * p[i, k]
+        s2[i] = acc
+    solve3(psi, s2, s3)
+    for i in range(3):
+        d_p[i, i] = s3[i]
+        w_p[i, i] = 0.0
+
+    for k in range(3):
+        i = PAIR_I[k]
+        j = PAIR_J[k]
+        d0_ij = 0.5 * (x[i, j] + x[j, i])
+        w0_ij = 0.5 * (x[i, j] - x[j, i])
+        # (3.19) off the diagonal: (1 - 4 P_ijij) D'_ij = D0'_ij - 2 P_ijij tau'_ij.
+        d_ij = (d0_ij - 2.0 * ps[k] * t_p[i, j]) / (1.0 - 4.0 * ps[k])
+        # (3.20): W'_ij = W0'_ij - 2 R_ijij (tau'_ij - 2 D'_ij).
+        w_ij = w0_ij - 2.0 * rs[k] * (t_p[i, j] - 2.0 * d_ij)
+        d_p[i, j] = d_ij
+        d_p[j, i] = d_ij
+        w_p[i, j] = w_ij
+        w_p[j, i] = -w_ij
+        dmu = mu[i] - mu[j]
+        dpsi[i, j] = d_ij * _d_coth_half(dmu) - w_ij * dmu
+        dpsi[j, i] = dpsi[i, j]
+    for i in range(3):
+        dpsi[i, i] = 2.0 * d_p[i, i]
+
+    # (4.4) in the principal frame, L' = D' + W'.
+    for i in range(3):
+        for j in range(3):
+            acc = two_over_g * d_p[i, j]
+            for k in range(3):
+                acc += (d_p[i, k] + w_p[i, k]) * t_p[k, j] + t_p[i, k] * (d_p[j, k] + w_p[j, k])
+            dtau[i, j] = acc
+
+    from_frame(q, dpsi, psi, 3)
+    pack_sym3(psi, dydt, 0)
+    from_frame(q, dtau, tau, 3)
+    pack_sym3(tau, dydt, 6)
+
+
+@jit
+def rhs_2d(y, dydt, l0, two_over_g, pr_method, ws):
+    """Time derivative of the 2-D state (elliptic cylinder in the x1-x2 plane), eq. (A8) content.
+
+    Same conventions as :func:`rhs_3d` on the upper-left 2x2 blocks; P and R from (A7).
+    ``pr_method`` is accepted for a uniform signature (2-D always uses the closed form).
+    """
+    q, mu, d_p, w_p, psi, tau, x, t_p, dpsi, dtau, p, ps, rs, s1, s2, s3 = ws
+    psi00 = y[0]
+    psi11 = y[1]
+    psi01 = y[2]
+    half_diff = 0.5 * (psi00 - psi11)
+    radius = math.sqrt(half_diff * half_diff + psi01 * psi01)
+    mid = 0.5 * (psi00 + psi11)
+    mu[0] = mid + radius
+    mu[1] = mid - radius
+    mu[2] = 0.0
+    angle = 0.5 * math.atan2(psi01, half_diff)
+    c = math.cos(angle)
+    s = math.sin(angle)
+    for i in range(3):
+        for j in range(3):
+            q[i, j] = 0.0
+    q[0, 0] = c
+    q[1, 0] = s
+    q[0, 1] = -s
+    q[1, 1] = c
+    q[2, 2] = 1.0
+
+    # (A7) with v = ln(a/b)/2 = (mu_0 - mu_1)/4.
+    p11, p66, r66 = shape_coefficients_2d(0.5 * radius)
+
+    unpack_sym2(y, 3, tau)
+    to_frame(q, l0, x, 2)
+    to_frame(q, tau, t_p, 2)
+
+    # (3.19): D' is traceless, so (I - 2P) acts on the diagonal as the factor 1 - 4 P_1111.
+    shear_diff = t_p[0, 0] - t_p[1, 1]
+    d00 = (x[0, 0] - p11 * shear_diff) / (1.0 - 4.0 * p11)
+    d11 = (x[1, 1] + p11 * shear_diff) / (1.0 - 4.0 * p11)
+    d0_01 = 0.5 * (x[0, 1] + x[1, 0])
+    w0_01 = 0.5 * (x[0, 1] - x[1, 0])
+    d01 = (d0_01 - 2.0 * p66 * t_p[0, 1]) / (1.0 - 4.0 * p66)
+    w01 = w0_01 - 2.0 * r66 * (t_p[0, 1] - 2.0 * d01)
+    for i in range(3):
+        for j in range(3):
+            d_p[i, j] = 0.0
+            w_p[i, j] = 0.0
+    d_p[0, 0] = d00
+    d_p[1, 1] = d11
+    d_p[0, 1] = d01
+    d_p[1, 0] = d01
+    w_p[0, 1] = w01
+    w_p[1, 0] = -w01
+
+    dmu = mu[0] - mu[1]
+    dpsi[0, 0] = 2.0 * d00
+    dpsi[1, 1] = 2.0 * d11
+    dpsi[0, 1] = d01 * _d_coth_half(dmu) - w01 * dmu
+    dpsi[1, 0] = dpsi[0, 1]
+
+    l00 = d00
+    l11 = d11
+    l01 = d01 + w01
+    l10 = d01 - w01
+    t00 = t_p[0, 0]
+    t11 = t_p[1, 1]
+    t01 = t_p[0, 1]
+    dtau[0, 0] = 2.0 * (l00 * t00 + l01 * t01) + two_over_g * d00
+    dtau[1, 1] = 2.0 * (l10 * t01 + l11 * t11) + two_over_g * d11
+    dtau[0, 1] = l00 * t01 + l01 * t11 + t00 * l10 + t01 * l11 + two_over_g * d01
+    dtau[1, 0] = dtau[0, 1]
+
+    from_frame(q, dpsi, psi, 2)
+    pack_sym2(psi, dydt, 0)
+    from_frame(q, dtau, tau, 2)
+    pack_sym2(tau, dydt, 3)
+
+
+@jit
+def rhs(dim, y, dydt, l0, two_over_g, pr_method, ws):
+    """Dispatch to :func:`rhs_2d` or :func:`rhs_3d`."""
+    if dim == 2:
+        rhs_2d(y, dydt, l0, two_over_g, pr_method, ws)
+    else:
+        rhs_3d(y, dydt, l0, two_over_g, pr_method, ws)

@@ -1,0 +1,210 @@
+"""Axis labels that follow the particle continuously, and its orientation angles.
+
+The eigen-decomposition of the shape tensor returns the axes in no particular order and with
+arbitrary signs. :func:`match_frame` assigns them to the labels a, b, c (columns 0, 1, 2 of a
+frame ``e``) by maximal overlap with the frame of the previous accepted step, and picks signs
+continuously, so a label never jumps to another axis because of a change of length order.
+
+Labels whose axes were still (nearly) equal at the previous step carry no direction to follow.
+When such a group splits, the rule of the paper's figures for an initially round particle
+applies: c is the axis closest to x3 and, of the others, a is the longer. While axes stay equal
+(a spheroid in an axisymmetric flow), their directions are kept as close as possible to the
+previous ones instead of the eigen-solver's arbitrary choice.
+
+Orientation angles (documented convention): ``e = Rz(theta) @ Ry(-phi) @ Rx(psi)``; theta is
+the azimuth of axis a in the x1-x2 plane from x1 (unwrapped, so a tumbling particle shows a
+steadily decreasing theta), phi its elevation out of the flow plane, psi the roll of b and c
+about a.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .._jit import jit
+
+# Two axes whose log squared lengths differ by less than this are treated as equal: the
+# eigenvectors of such a pair are not determined (relative axis difference ~5e-10).
+DEGENERATE = 1e-9
+# Axes whose log squared lengths differed by less than this at the previous step are unresolved:
+# their labels are (re)assigned by the round-particle rule instead of by continuity.
+UNRESOLVED = 1e-6
+
+_PERMS3 = ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0))
+
+
+@jit
+def _dot_cols(e, i, q, j):
+    return e[0, i] * q[0, j] + e[1, i] * q[1, j] + e[2, i] * q[2, j]
+
+
+@jit
+def _det3(e):
+    return (
+        e[0, 0] * (e[1, 1] * e[2, 2] - e[1, 2] * e[2, 1])
+        - e[0, 1] * (e[1, 0] * e[2, 2] - e[1, 2] * e[2, 0])
+        + e[0, 2] * (e[1, 0] * e[2, 1] - e[1, 1] * e[2, 0])
+    )
+
+
+@jit
+def _align_pair(e_new, i, j, e_prev):
+    """Rotate columns i, j of e_new within their plane to best match those of e_prev."""
+    ii = _dot_cols(e_new, i, e_prev, i)
+    ji = _dot_cols(e_new, j, e_prev, i)
+    ij = _dot_cols(e_new, i, e_prev, j)
+    jj = _dot_cols(e_new, j, e_prev, j)
+    alpha = math.atan2(ji - ij, ii + jj)
+    c = math.cos(alpha)
+    s = math.sin(alpha)
+    for r in range(3):
+        vi = e_new[r, i]
+        vj = e_new[r, j]
+        e_new[r, i] = c * vi + s * vj
+        e_new[r, j] = -s * vi + c * vj
+
+
+@jit
+def _sign_by_convention(e_new, label):
+    """Sign of an unresolved label: a along +x1 (else +x2), c along +x3 (else +x1)."""
+    if label == 2:
+        ref = e_new[2, 2] if abs(e_new[2, 2]) > 1e-12 else e_new[0, 2]
+    else:
+        ref = e_new[0, label] if abs(e_new[0, label]) > 1e-12 else e_new[1, label]
+    if ref < 0.0:
+        for r in range(3):
+            e_new[r, label] = -e_new[r, label]
+
+
+@jit
+def match_frame(dim, e_prev, mu_prev, q, mu, e_new, mu_new):
+    """Label the eigen-pairs ``(q, mu)`` continuously from the previous labelled frame.
+
+    Parameters
+    ----------
+    dim : int
+        2 or 3. In 2-D only columns 0 and 1 (upper-left block) are labelled; column 2 is x3.
+    e_prev : float64[3, 3]
+        Previous labelled frame (columns a, b, c).
+    mu_prev : float64[3]
+        Previous labelled log squared semi-axes.
+    q, mu : float64[3, 3], float64[3]
+        Eigenvectors (columns) and eigenvalues of ``log A`` from the eigen-solver.
+    e_new, mu_new : float64[3, 3], float64[3]
+        Output labelled frame (a proper rotation) and log squared semi-axes.
+    """
+    n = dim
+    # Permutation of maximal total overlap.
+    best = -1.0
+    best_p = 0
+    n_perm = 6 if n == 3 else 2
+    for ip in range(n_perm):
+        if n == 3:
+            perm = _PERMS3[ip]
+        else:
+            perm = (0, 1, 2) if ip == 0 else (1, 0, 2)
+        score = 0.0
+        for lab in range(n):
+            score += abs(_dot_cols(e_prev, lab, q, perm[lab]))
+        if score > best:
+            best = score
+            best_p = ip
+    perm = _PERMS3[best_p] if n == 3 else ((0, 1, 2) if best_p == 0 else (1, 0, 2))
+    for lab in range(3):
+        src = perm[lab] if lab < n else 2
+        mu_new[lab] = mu[src]
+        for r in range(3):
+            e_new[r, lab] = q[r, src]
+
+    u01 = abs(mu_prev[0] - mu_prev[1]) < UNRESOLVED
+    u02 = n == 3 and abs(mu_prev[0] - mu_prev[2]) < UNRESOLVED
+    u12 = n == 3 and abs(mu_prev[1] - mu_prev[2]) < UNRESOLVED
+    n_unresolved = (1 if u01 else 0) + (1 if u02 else 0) + (1 if u12 else 0)
+    if n_unresolved >= 2:
+        u01 = True
+        u02 = n == 3
+        u12 = n == 3
+    unresolved = (u01 or u02, u01 or u12, u02 or u12)
+
+    # Round-particle rule inside an unresolved group: c closest to x3, then a the longer.
+    if u02 and u12:
+        c_lab = 2
+        for lab in range(2):
+            if abs(e_new[2, lab]) > abs(e_new[2, c_lab]):
+                c_lab = lab
+        _swap(e_new, mu_new, c_lab, 2)
+    elif u02 or u12:
+        other = 0 if u02 else 1
+        if abs(e_new[2, other]) > abs(e_new[2, 2]):
+            _swap(e_new, mu_new, other, 2)
+    if u01 and mu_new[1] > mu_new[0]:
+        _swap(e_new, mu_new, 0, 1)
+
+    # Signs: continuity for resolved labels, convention for unresolved ones.
+    for lab in range(n):
+        if unresolved[lab]:
+            _sign_by_convention(e_new, lab)
+        elif _dot_cols(e_new, lab, e_prev, lab) < 0.0:
+            for r in range(3):
+                e_new[r, lab] = -e_new[r, lab]
+    if n == 2:
+        for r in range(3):
+            e_new[r, 2] = 1.0 if r == 2 else 0.0
+        e_new[2, 0] = 0.0
+        e_new[2, 1] = 0.0
+        e_new[0, 1] = -e_new[1, 0]
+        e_new[1, 1] = e_new[0, 0]
+    elif _det3(e_new) < 0.0:
+        flip = 1
+        if not unresolved[1]:
+            flip = 2 if unresolved[2] else (0 if unresolved[0] else 1)
+        for r in range(3):
+            e_new[r, flip] = -e_new[r, flip]
+
+    # Equal axes: keep their directions where they were.
+    d01 = abs(mu_new[0] - mu_new[1]) < DEGENERATE
+    if n == 3:
+        d02 = abs(mu_new[0] - mu_new[2]) < DEGENERATE
+        d12 = abs(mu_new[1] - mu_new[2]) < DEGENERATE
+        if (d01 and d02) or (d01 and d12) or (d02 and d12):
+            for r in range(3):
+                for c in range(3):
+                    e_new[r, c] = e_prev[r, c]
+            return
+        if d01:
+            _align_pair(e_new, 0, 1, e_prev)
+        elif d02:
+            _align_pair(e_new, 0, 2, e_prev)
+        elif d12:
+            _align_pair(e_new, 1, 2, e_prev)
+    elif d01:
+        for r in range(3):
+            for c in range(3):
+                e_new[r, c] = e_prev[r, c]
+
+
+@jit
+def _swap(e, mu, i, j):
+    for r in range(3):
+        v = e[r, i]
+        e[r, i] = e[r, j]
+        e[r, j] = v
+    m = mu[i]
+    mu[i] = mu[j]
+    mu[j] = m
+
+
+@jit
+def unwrap_angle(angle, reference):
+    """``angle + 2 pi k`` closest to ``reference``."""
+    two_pi = 2.0 * math.pi
+    return angle + two_pi * math.floor((reference - angle) / two_pi + 0.5)
+
+
+@jit
+def frame_angles(e):
+    """``(theta, phi, psi)`` with ``e = Rz(theta) Ry(-phi) Rx(psi)``; theta in (-pi, pi]."""
+    theta = math.atan2(e[1, 0], e[0, 0])
+    phi = math.asin(max(-1.0, min(1.0, e[2, 0])))
+    psi = math.atan2(e[2, 1], e[2, 2])
+    return theta, phi, psi
