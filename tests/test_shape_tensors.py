@@ -48,7 +48,9 @@ def test_closed_form_continuous_through_equal_axes():
         assert np.max(np.abs(a - b)) < 3.0 * gap + 1e-15
 
 
-@pytest.mark.parametrize("axes", [(1.0, 1.0, 1.0), (3.0, 1.5, 0.7), (5.0, 1.0, 1.0), (2.0, 2.0, 0.4)])
+@pytest.mark.parametrize(
+    "axes", [(1.0, 1.0, 1.0), (3.0, 1.5, 0.7), (5.0, 1.0, 1.0), (2.0, 2.0, 0.4)]
+)
 def test_against_brute_quadrature_of_the_definition_in_a_rotated_frame(axes):
     rng = np.random.default_rng(6)
     q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
@@ -77,7 +79,8 @@ def test_sphere_and_circle():
 @pytest.mark.parametrize("ratio", [1.0, 0.5, 0.1, 1e-3])
 def test_2d_closed_form_matches_quadrature_of_a5_a6(ratio):
     p, r = shape_tensors((1.0, ratio))
-    p_ref, r_ref = naive.shape_tensors_quadrature_2d(np.diag([1.0, ratio]), n=max(256, int(40 / ratio)))
+    n = max(256, int(40 / ratio))
+    p_ref, r_ref = naive.shape_tensors_quadrature_2d(np.diag([1.0, ratio]), n=n)
     np.testing.assert_allclose(p, p_ref, atol=1e-12)
     np.testing.assert_allclose(r, r_ref, atol=1e-12)
 
@@ -123,7 +126,8 @@ def test_depolarization_integrals_sum_to_four_pi_and_match_quad():
         ref_i, ref_ij = naive.depolarization_integrals(axes)
         assert i1.sum() == pytest.approx(4 * np.pi, rel=1e-15)
         np.testing.assert_allclose(i1, ref_i, rtol=1e-11)
-        np.testing.assert_allclose(i2, [ref_ij[i, j] for i, j in zip(PAIR_I, PAIR_J)], rtol=1e-11)
+        pairs = [ref_ij[i, j] for i, j in zip(PAIR_I, PAIR_J, strict=True)]
+        np.testing.assert_allclose(i2, pairs, rtol=1e-11)
 
 
 def test_bad_axes_are_refused():

@@ -181,7 +181,10 @@ def initial_step(dim, l0, two_over_g, pr_method, ws, y, f0, span, rtol, atol, y_
         h1 = max(1e-6, h0 * 1e-3)
     else:
         h1 = (0.01 / max(d1, d2)) ** 0.2
-    return min(100.0 * h0, h1, span)
+    h = min(100.0 * h0, h1, span)
+    if not h > 0.0:  # overflowing norms (absurd tolerances) give NaN: fall back
+        h = 1e-6 * span
+    return h
 
 
 @jit

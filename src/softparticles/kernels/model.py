@@ -213,7 +213,7 @@ def rhs_2d(y, dydt, l0, two_over_g, pr_method, ws):
     Same conventions as :func:`rhs_3d` on the upper-left 2x2 blocks; P and R from (A7).
     ``pr_method`` is accepted for a uniform signature (2-D always uses the closed form).
     """
-    q, mu, d_p, w_p, psi, tau, x, t_p, dpsi, dtau, p, ps, rs, s1, s2, s3 = ws
+    q, mu, d_p, w_p, psi, tau, x, t_p, dpsi, dtau = ws[:10]
     psi00 = y[0]
     psi11 = y[1]
     psi01 = y[2]

@@ -21,7 +21,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .._jit import jit
+from .dopri5 import dense_output
+from .linalg import eigh3
+from .model import unpack_sym3
 
 # Two axes whose log squared lengths differ by less than this are treated as equal: the
 # eigenvectors of such a pair are not determined (relative axis difference ~5e-10).
@@ -29,6 +34,11 @@ DEGENERATE = 1e-9
 # Axes whose log squared lengths differed by less than this at the previous step are unresolved:
 # their labels are (re)assigned by the round-particle rule instead of by continuity.
 UNRESOLVED = 1e-6
+
+# Within one step the labelled axes may turn by at most acos(MIN_OVERLAP) (~26 degrees);
+# a larger turn is resolved by bisecting the step on its dense output, down to MIN_SUBSTEP.
+MIN_OVERLAP = 0.9
+MIN_SUBSTEP = 1e-9
 
 _PERMS3 = ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0))
 
@@ -208,3 +218,109 @@ def frame_angles(e):
     phi = math.asin(max(-1.0, min(1.0, e[2, 0])))
     psi = math.atan2(e[2, 1], e[2, 2])
     return theta, phi, psi
+
+
+@jit
+def eig_log_shape(dim, y, m, q, mu):
+    """Eigen-decomposition of ``Psi = log A`` from a state vector (no RHS evaluation).
+
+    ``q`` gets the axes' directions (columns), ``mu`` the log squared semi-axes; ``m`` is
+    scratch. In 2-D the third axis is x3 with ``mu[2] = 0``.
+    """
+    if dim == 2:
+        half_diff = 0.5 * (y[0] - y[1])
+        radius = math.sqrt(half_diff * half_diff + y[2] * y[2])
+        mid = 0.5 * (y[0] + y[1])
+        angle = 0.5 * math.atan2(y[2], half_diff)
+        c = math.cos(angle)
+        s = math.sin(angle)
+        for i in range(3):
+            for j in range(3):
+                q[i, j] = 0.0
+        q[0, 0] = c
+        q[1, 0] = s
+        q[0, 1] = -s
+        q[1, 1] = c
+        q[2, 2] = 1.0
+        mu[0] = mid + radius
+        mu[1] = mid - radius
+        mu[2] = 0.0
+    else:
+        unpack_sym3(y, 0, m)
+        eigh3(m, mu, q)
+
+
+@jit
+def new_tracking_workspace():
+    """Scratch for :func:`follow_labels`: ``(y, m, q, mu, e_try, mu_try)``."""
+    return (np.empty(12), np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((3, 3)),
+            np.empty(3))
+
+
+@jit
+def _turn_quality(dim, e_from, mu_from, e_to):
+    """Smallest |cos| of the turn of a resolved label between two labelled frames."""
+    worst = 1.0
+    for lab in range(dim):
+        resolved = True
+        for other in range(dim):
+            if other != lab and abs(mu_from[lab] - mu_from[other]) < UNRESOLVED:
+                resolved = False
+        if resolved:
+            worst = min(worst, abs(_dot_cols(e_from, lab, e_to, lab)))
+    return worst
+
+
+@jit
+def follow_labels(dim, h, y, k, s_from, s_to, e, mu_lab, q_to, mu_to, theta, tws):
+    """Carry the labelled frame from ``t + s_from h`` to ``t + s_to h`` within an accepted step.
+
+    Parameters
+    ----------
+    dim : int
+    h : float
+        Step size; ``y`` and ``k`` are the step's start state and stages (dense output).
+    s_from, s_to : float
+        Fractions of the step, ``s_from < s_to <= 1``.
+    e, mu_lab : float64[3, 3], float64[3]
+        Labelled frame at ``s_from``; overwritten with the one at ``s_to``.
+    q_to, mu_to : float64[3, 3], float64[3]
+        Raw eigen-decomposition of ``log A`` at ``s_to``.
+    theta : float64[1]
+        Unwrapped azimuth of axis a, updated piece by piece (each piece turns < 26 degrees).
+    tws : tuple
+        From :func:`new_tracking_workspace`.
+
+    Notes
+    -----
+    Where the axes turn fast compared with the step (a nearly round passage, where the long
+    axis swings round quickly), the step is bisected on its dense output until every piece
+    turns the labels by less than ``acos(MIN_OVERLAP)``, so the labels follow the continuous
+    branch whatever the step size: in an avoided crossing the long axis stays long and swings,
+    in an exact (symmetry-protected) crossing the lengths cross and the directions stay.
+    """
+    y_mid, m, q_mid, mu_mid, e_try, mu_try = tws
+    s_lo = s_from
+    s_hi = s_to
+    target_reached = False
+    while not target_reached:
+        if s_hi == s_to:
+            match_frame(dim, e, mu_lab, q_to, mu_to, e_try, mu_try)
+        else:
+            dense_output(s_hi, h, y, k, y_mid)
+            eig_log_shape(dim, y_mid, m, q_mid, mu_mid)
+            match_frame(dim, e, mu_lab, q_mid, mu_mid, e_try, mu_try)
+        if (_turn_quality(dim, e, mu_lab, e_try) >= MIN_OVERLAP
+                or s_hi - s_lo <= MIN_SUBSTEP):
+            for r in range(3):
+                mu_lab[r] = mu_try[r]
+                for c in range(3):
+                    e[r, c] = e_try[r, c]
+            theta[0] = unwrap_angle(math.atan2(e[1, 0], e[0, 0]), theta[0])
+            s_lo = s_hi
+            if s_lo >= s_to:
+                target_reached = True
+            else:
+                s_hi = s_to
+        else:
+            s_hi = 0.5 * (s_lo + s_hi)

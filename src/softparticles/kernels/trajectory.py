@@ -22,26 +22,24 @@ from .dopri5 import (
 )
 from .linalg import from_frame
 from .model import new_workspace, rhs, unpack_sym2, unpack_sym3
-from .tracking import match_frame, unwrap_angle
+from .tracking import follow_labels, match_frame, new_tracking_workspace
 
 _EPS = 2.220446049250313e-16
 
 
 @jit
-def _record(dim, ws, y_at, e_ref, mu_ref, theta_ref, row, y_out, frame_out, mu_out, xi_out,
-            theta_out, e_row, mu_row):
-    """Write one output row from the state ``y_at`` whose RHS has just been evaluated in ws."""
+def _record(dim, ws, y_at, e_row, mu_row, theta, row, y_out, frame_out, mu_out, xi_out,
+            theta_out):
+    """Write one output row: state ``y_at`` (whose RHS is in ws) with its labelled frame."""
     q = ws[0]
-    mu = ws[1]
     d_p = ws[2]
     tmp = ws[4]
     tau = ws[5]
-    match_frame(dim, e_ref, mu_ref, q, mu, e_row, mu_row)
     for r in range(3):
         mu_out[row, r] = mu_row[r]
         for c in range(3):
             frame_out[row, r, c] = e_row[r, c]
-    theta_out[row] = unwrap_angle(math.atan2(e_row[1, 0], e_row[0, 0]), theta_ref)
+    theta_out[row] = theta
     for i in range(y_at.shape[0]):
         y_out[row, i] = y_at[i]
     # Stress polarization (3.18) in the lab frame: Xi = tau - 2 D^p.
@@ -109,18 +107,19 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
     mu_tmp = np.empty(3)
     q_save = np.empty((3, 3))
     mu_save = np.empty(3)
+    tws = new_tracking_workspace()
 
     rhs(dim, y, k[0], l0, two_over_g, pr_method, ws)
     n_rhs = 1
     match_frame(dim, e, mu_lab, ws[0], ws[1], e_tmp, mu_tmp)
     e[:, :] = e_tmp
     mu_lab[:] = mu_tmp
-    theta_ref = math.atan2(e[1, 0], e[0, 0])
+    theta = np.array([math.atan2(e[1, 0], e[0, 0])])
 
     i_out = 0
     while i_out < n_out and t_out[i_out] <= 0.0:
-        _record(dim, ws, y, e, mu_lab, theta_ref, i_out, y_out, frame_out, mu_out, xi_out,
-                theta_out, e_tmp, mu_tmp)
+        _record(dim, ws, y, e, mu_lab, theta[0], i_out, y_out, frame_out, mu_out, xi_out,
+                theta_out)
         i_out += 1
 
     t = 0.0
@@ -143,20 +142,22 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
             break
         h = min(h, h_max)
         last = False
-        if h >= t_end - t:
+        # Land exactly on t_end, stretching the step rather than leaving a sliver.
+        if t + h >= t_end - 64.0 * _EPS * max(abs(t_end), 1.0):
             h = t_end - t
             last = True
-        if h <= 16.0 * _EPS * max(abs(t), 1.0):
+        if not h > 16.0 * _EPS * max(abs(t), 1.0):  # also catches a NaN step
             status = STATUS_NON_FINITE if non_finite_last else STATUS_STEP_UNDERFLOW
             break
         err = dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, rtol, atol)
         n_rhs += 6
-        finite = math.isfinite(err) and all_finite(y_new)
+        # A non-finite state is a failure; an overflowing error norm is merely a rejection.
+        finite = all_finite(y_new)
         if h_fixed > 0.0:
             if not finite:
                 status = STATUS_NON_FINITE
                 break
-        elif not finite or err > 1.0:
+        elif not finite or not err <= 1.0:
             n_rej += 1
             rejected_last = True
             non_finite_last = not finite
@@ -166,18 +167,19 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
         t_new = t_end if last else t + h
         q_save[:, :] = ws[0]
         mu_save[:] = ws[1]
+        s_done = 0.0
         while i_out < n_out and t_out[i_out] <= t_new:
-            s = (t_out[i_out] - t) / h
+            s = min(1.0, (t_out[i_out] - t) / h)
             dense_output(s, h, y, k, y_tmp)
             rhs(dim, y_tmp, f_tmp, l0, two_over_g, pr_method, ws)
-            _record(dim, ws, y_tmp, e, mu_lab, theta_ref, i_out, y_out, frame_out, mu_out,
-                    xi_out, theta_out, e_tmp, mu_tmp)
+            if s > s_done:
+                follow_labels(dim, h, y, k, s_done, s, e, mu_lab, ws[0], ws[1], theta, tws)
+                s_done = s
+            _record(dim, ws, y_tmp, e, mu_lab, theta[0], i_out, y_out, frame_out, mu_out,
+                    xi_out, theta_out)
             i_out += 1
-
-        match_frame(dim, e, mu_lab, q_save, mu_save, e_tmp, mu_tmp)
-        e[:, :] = e_tmp
-        mu_lab[:] = mu_tmp
-        theta_ref = unwrap_angle(math.atan2(e[1, 0], e[0, 0]), theta_ref)
+        if s_done < 1.0:
+            follow_labels(dim, h, y, k, s_done, 1.0, e, mu_lab, q_save, mu_save, theta, tws)
         y[:] = y_new
         k[0, :] = k[6, :]
         t = t_new
