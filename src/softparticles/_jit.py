@@ -4,8 +4,12 @@ Every kernel in the package is decorated with :func:`jit` (or :func:`jit_paralle
 fastmath and error-model policy is decided here and nowhere else.
 
 * ``cache=True``: compiled machine code is stored in ``__pycache__`` next to each module, so a
-  second process starts without recompiling. Clear it with ``softparticles cache-clear`` (or
-  delete the ``__pycache__/*.nbi``/``*.nbc`` files); set ``NUMBA_CACHE_DIR`` to move it.
+  second process starts without recompiling. numba checks only the timestamp of a function's
+  own file, not of the kernels it calls from other files, so a cached kernel could outlive an
+  edit (or an upgrade) of a callee; :func:`clear_stale_cache` therefore keeps a hash of all
+  kernel sources next to the cache and drops the whole cache when it changes. Clear it by hand
+  with ``softparticles cache-clear``; set ``NUMBA_CACHE_DIR`` to move it (then clear it with
+  ``softparticles cache-clear`` after editing the sources).
 * ``fastmath``: a set of LLVM flags that allows contraction and reassociation but keeps
   ``nnan``/``ninf`` off, so NaN and inf checks in the kernels (status ``non_finite``) keep working.
 * ``error_model="numpy"``: division by zero yields inf/NaN instead of raising inside a compiled
@@ -13,6 +17,9 @@ fastmath and error-model policy is decided here and nowhere else.
 """
 
 from __future__ import annotations
+
+import hashlib
+from pathlib import Path
 
 import numba
 
@@ -32,3 +39,46 @@ def jit(func=None, **overrides):
 def jit_parallel(func=None, **overrides):
     """Like :func:`jit` with ``parallel=True``, for the ``prange`` batch kernels."""
     return jit(func, parallel=True, **overrides)
+
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+_STAMP_NAME = "softparticles-kernel-sources.sha256"
+
+
+def kernel_source_hash() -> str:
+    """SHA-256 of the kernel sources (``kernels/*.py`` and this file) and numba's version."""
+    digest = hashlib.sha256(numba.__version__.encode())
+    sources = [Path(__file__).resolve(), *sorted((PACKAGE_DIR / "kernels").rglob("*.py"))]
+    for path in sources:
+        digest.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def cache_files() -> list[Path]:
+    """numba cache files of this package in its source tree."""
+    return [p for pattern in ("*.nbi", "*.nbc") for p in PACKAGE_DIR.rglob(pattern)]
+
+
+def clear_stale_cache() -> bool:
+    """Delete the package's numba cache if any source changed since it was written.
+
+    Returns True when files were removed. Best effort: a read-only install (where numba
+    caches elsewhere) is left alone.
+    """
+    stamp = PACKAGE_DIR / "__pycache__" / _STAMP_NAME
+    current = kernel_source_hash()
+    try:
+        if stamp.exists() and stamp.read_text() == current:
+            return False
+        stale = cache_files()
+        for path in stale:
+            path.unlink(missing_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(current)
+        return bool(stale)
+    except OSError:
+        return False
+
+
+clear_stale_cache()

@@ -110,13 +110,12 @@ def _cli_message(message: str) -> str:
 
 
 def _cache_clear() -> int:
-    root = Path(__file__).resolve().parent
-    removed = 0
-    for pattern in ("*.nbi", "*.nbc"):
-        for path in root.rglob(pattern):
-            path.unlink()
-            removed += 1
-    print(f"removed {removed} numba cache files under {root}")
+    from ._jit import PACKAGE_DIR, cache_files
+
+    removed = cache_files()
+    for path in removed:
+        path.unlink(missing_ok=True)
+    print(f"removed {len(removed)} numba cache files under {PACKAGE_DIR}")
     return 0
 
 

@@ -87,7 +87,7 @@ def _sign_by_convention(e_new, label):
 
 
 @jit
-def match_frame(dim, e_prev, mu_prev, q, mu, e_new, mu_new):
+def match_frame(dim, e_prev, mu_prev, established, q, mu, e_new, mu_new):
     """Label the eigen-pairs ``(q, mu)`` continuously from the previous labelled frame.
 
     Parameters
@@ -98,6 +98,10 @@ def match_frame(dim, e_prev, mu_prev, q, mu, e_new, mu_new):
         Previous labelled frame (columns a, b, c).
     mu_prev : float64[3]
         Previous labelled log squared semi-axes.
+    established : int64[3]
+        Per pair (ab, ac, bc): 1 once the two axes have ever been resolved. Only pairs never
+        resolved (an initially round particle) are labelled by the round-particle rule; a pair
+        that later passes through equal lengths keeps its labels by continuity.
     q, mu : float64[3, 3], float64[3]
         Eigenvectors (columns) and eigenvalues of ``log A`` from the eigen-solver.
     e_new, mu_new : float64[3, 3], float64[3]
@@ -126,9 +130,9 @@ def match_frame(dim, e_prev, mu_prev, q, mu, e_new, mu_new):
         for r in range(3):
             e_new[r, lab] = q[r, src]
 
-    u01 = abs(mu_prev[0] - mu_prev[1]) < UNRESOLVED
-    u02 = n == 3 and abs(mu_prev[0] - mu_prev[2]) < UNRESOLVED
-    u12 = n == 3 and abs(mu_prev[1] - mu_prev[2]) < UNRESOLVED
+    u01 = established[0] == 0 and abs(mu_prev[0] - mu_prev[1]) < UNRESOLVED
+    u02 = n == 3 and established[1] == 0 and abs(mu_prev[0] - mu_prev[2]) < UNRESOLVED
+    u12 = n == 3 and established[2] == 0 and abs(mu_prev[1] - mu_prev[2]) < UNRESOLVED
     n_unresolved = (1 if u01 else 0) + (1 if u02 else 0) + (1 if u12 else 0)
     if n_unresolved >= 2:
         u01 = True
@@ -191,6 +195,18 @@ def match_frame(dim, e_prev, mu_prev, q, mu, e_new, mu_new):
         for r in range(3):
             for c in range(3):
                 e_new[r, c] = e_prev[r, c]
+
+
+@jit
+def update_established(dim, mu, established):
+    """Mark the axis pairs (ab, ac, bc) whose lengths are now resolved."""
+    if abs(mu[0] - mu[1]) >= UNRESOLVED:
+        established[0] = 1
+    if dim == 3:
+        if abs(mu[0] - mu[2]) >= UNRESOLVED:
+            established[1] = 1
+        if abs(mu[1] - mu[2]) >= UNRESOLVED:
+            established[2] = 1
 
 
 @jit
@@ -258,8 +274,13 @@ def new_tracking_workspace():
 
 
 @jit
-def _turn_quality(dim, e_from, mu_from, e_to):
-    """Smallest |cos| of the turn of a resolved label between two labelled frames."""
+def _turn_quality(dim, e_from, mu_from, e_to, mu_to):
+    """Smallest |cos| of the turn of a resolved label between two labelled frames.
+
+    Returns 0 when two resolved labels swap length order: that is either an exact crossing
+    (directions continuous, to be confirmed on a shorter piece) or an avoided crossing that
+    the piece is too long to resolve; bisection tells them apart.
+    """
     worst = 1.0
     for lab in range(dim):
         resolved = True
@@ -268,11 +289,14 @@ def _turn_quality(dim, e_from, mu_from, e_to):
                 resolved = False
         if resolved:
             worst = min(worst, abs(_dot_cols(e_from, lab, e_to, lab)))
+            for other in range(lab + 1, dim):
+                if (mu_from[lab] > mu_from[other]) != (mu_to[lab] > mu_to[other]):
+                    worst = 0.0
     return worst
 
 
 @jit
-def follow_labels(dim, h, y, k, s_from, s_to, e, mu_lab, q_to, mu_to, theta, tws):
+def follow_labels(dim, h, y, k, s_from, s_to, e, mu_lab, established, q_to, mu_to, theta, tws):
     """Carry the labelled frame from ``t + s_from h`` to ``t + s_to h`` within an accepted step.
 
     Parameters
@@ -284,6 +308,8 @@ def follow_labels(dim, h, y, k, s_from, s_to, e, mu_lab, q_to, mu_to, theta, tws
         Fractions of the step, ``s_from < s_to <= 1``.
     e, mu_lab : float64[3, 3], float64[3]
         Labelled frame at ``s_from``; overwritten with the one at ``s_to``.
+    established : int64[3]
+        See :func:`match_frame`; updated.
     q_to, mu_to : float64[3, 3], float64[3]
         Raw eigen-decomposition of ``log A`` at ``s_to``.
     theta : float64[1]
@@ -305,18 +331,19 @@ def follow_labels(dim, h, y, k, s_from, s_to, e, mu_lab, q_to, mu_to, theta, tws
     target_reached = False
     while not target_reached:
         if s_hi == s_to:
-            match_frame(dim, e, mu_lab, q_to, mu_to, e_try, mu_try)
+            match_frame(dim, e, mu_lab, established, q_to, mu_to, e_try, mu_try)
         else:
             dense_output(s_hi, h, y, k, y_mid)
             eig_log_shape(dim, y_mid, m, q_mid, mu_mid)
-            match_frame(dim, e, mu_lab, q_mid, mu_mid, e_try, mu_try)
-        if (_turn_quality(dim, e, mu_lab, e_try) >= MIN_OVERLAP
+            match_frame(dim, e, mu_lab, established, q_mid, mu_mid, e_try, mu_try)
+        if (_turn_quality(dim, e, mu_lab, e_try, mu_try) >= MIN_OVERLAP
                 or s_hi - s_lo <= MIN_SUBSTEP):
             for r in range(3):
                 mu_lab[r] = mu_try[r]
                 for c in range(3):
                     e[r, c] = e_try[r, c]
             theta[0] = unwrap_angle(math.atan2(e[1, 0], e[0, 0]), theta[0])
+            update_established(dim, mu_lab, established)
             s_lo = s_hi
             if s_lo >= s_to:
                 target_reached = True

@@ -22,7 +22,12 @@ from .dopri5 import (
 )
 from .linalg import from_frame
 from .model import new_workspace, rhs, unpack_sym2, unpack_sym3
-from .tracking import follow_labels, match_frame, new_tracking_workspace
+from .tracking import (
+    follow_labels,
+    match_frame,
+    new_tracking_workspace,
+    update_established,
+)
 
 _EPS = 2.220446049250313e-16
 
@@ -111,9 +116,12 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
 
     rhs(dim, y, k[0], l0, two_over_g, pr_method, ws)
     n_rhs = 1
-    match_frame(dim, e, mu_lab, ws[0], ws[1], e_tmp, mu_tmp)
+    established = np.zeros(3, dtype=np.int64)
+    update_established(dim, mu_lab, established)
+    match_frame(dim, e, mu_lab, established, ws[0], ws[1], e_tmp, mu_tmp)
     e[:, :] = e_tmp
     mu_lab[:] = mu_tmp
+    update_established(dim, mu_lab, established)
     theta = np.array([math.atan2(e[1, 0], e[0, 0])])
 
     i_out = 0
@@ -173,13 +181,15 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
             dense_output(s, h, y, k, y_tmp)
             rhs(dim, y_tmp, f_tmp, l0, two_over_g, pr_method, ws)
             if s > s_done:
-                follow_labels(dim, h, y, k, s_done, s, e, mu_lab, ws[0], ws[1], theta, tws)
+                follow_labels(dim, h, y, k, s_done, s, e, mu_lab, established, ws[0], ws[1],
+                              theta, tws)
                 s_done = s
             _record(dim, ws, y_tmp, e, mu_lab, theta[0], i_out, y_out, frame_out, mu_out,
                     xi_out, theta_out)
             i_out += 1
         if s_done < 1.0:
-            follow_labels(dim, h, y, k, s_done, 1.0, e, mu_lab, q_save, mu_save, theta, tws)
+            follow_labels(dim, h, y, k, s_done, 1.0, e, mu_lab, established, q_save, mu_save,
+                          theta, tws)
         y[:] = y_new
         k[0, :] = k[6, :]
         t = t_new

@@ -1,0 +1,636 @@
+"""The batch kernel: a ``prange`` over the cases of a chunk, each integrated and classified.
+
+Every case is integrated by the same Dormand-Prince stepper and label tracking as ``simulate``,
+with online analysis instead of stored output:
+
+* signals at every accepted step: theta (unwrapped azimuth of axis a), omega1 = b/a,
+  omega2 = c/a, mu_int, N1, N2 and ln(a_max/a_min); their running time integrals (trapezoid)
+  give exact window means from differences of snapshots;
+* events located on the dense output (:mod:`.events`): half-turns and maxima of theta;
+* snapshots at events and at two checkpoints (start of the steady interval, start of the final
+  window at ``transient + (t_end - transient)/2``).
+
+Results are written into preallocated arrays (``FLOAT_FIELDS``, ``INT_FIELDS``); a case's
+result depends only on its own inputs, never on the thread count or the chunk it is in.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .._jit import jit, jit_parallel
+from .classify import (
+    MIN_OSCILLATIONS,
+    REGIME_FAILED,
+    REGIME_STEADY,
+    REGIME_TREMBLING,
+    REGIME_TUMBLING,
+    SUSTAINED,
+    classify,
+)
+from .dopri5 import (
+    ERR_OLD_FLOOR,
+    STATUS_MAX_STEPS,
+    STATUS_NON_FINITE,
+    STATUS_STEP_UNDERFLOW,
+    STATUS_SUCCESS,
+    all_finite,
+    dopri5_step,
+    initial_step,
+    next_step_size,
+    retry_step_size,
+)
+from .events import locate_theta_level, locate_theta_maximum, theta_rate_from_eig
+from .linalg import from_frame, to_frame
+from .model import new_workspace, rhs, unpack_sym2, unpack_sym3
+from .tracking import (
+    follow_labels,
+    match_frame,
+    new_tracking_workspace,
+    update_established,
+)
+
+FLOAT_FIELDS = (
+    "t_stop", "settling_time", "period", "half_period", "theta_mean", "theta_amp",
+    "omega1_mean", "omega1_amp", "omega2_mean", "omega2_amp", "mu_int_mean", "N1_mean",
+    "N2_mean", "window_start", "theta_rate", "log_aspect_rate", "aspect_max", "steady_residual",
+    "amp_ratio", "mu_int_final", "N1_final", "N2_final", "omega1_final", "omega2_final",
+    "theta_final", "phi_final", "psi_final", "tau_aa_final", "tau_bb_final", "tau_cc_final",
+    "tau_ab_final", "tau_ac_final", "tau_bc_final",
+)
+INT_FIELDS = ("status", "regime", "early_stop", "n_half_turns", "n_oscillations", "n_steps",
+              "n_rejected", "n_rhs")
+
+# Settings vector layout (see softparticles.engine.settings_vector).
+_T_END, _RTOL, _ATOL, _MAX_STEPS, _H_MAX = 0, 1, 2, 3, 4
+_TRANSIENT, _PERIODS, _STEADY_TOL, _STEADY_HOLD, _MAX_ASPECT, _MIN_AMP, _EARLY = (
+    5, 6, 7, 8, 9, 10, 11)
+
+# Signals: theta, omega1, omega2, mu_int, N1, N2, ln(aspect).
+N_SIG = 7
+S_THETA, S_OMEGA1, S_OMEGA2, S_MU, S_N1, S_N2, S_LNASP = 0, 1, 2, 3, 4, 5, 6
+N_RANGE = 3  # signals with a tracked min/max: theta, omega1, omega2
+EVENT_CAPACITY = 64
+HALF, OSC = 0, 1
+
+_EPS = 2.220446049250313e-16
+_F = {name: i for i, name in enumerate(FLOAT_FIELDS)}
+_I = {name: i for i, name in enumerate(INT_FIELDS)}
+F_T_STOP = _F["t_stop"]
+F_SETTLING = _F["settling_time"]
+F_PERIOD = _F["period"]
+F_HALF_PERIOD = _F["half_period"]
+F_THETA_MEAN = _F["theta_mean"]
+F_WINDOW_START = _F["window_start"]
+F_THETA_RATE = _F["theta_rate"]
+F_LNASP_RATE = _F["log_aspect_rate"]
+F_ASPECT_MAX = _F["aspect_max"]
+F_RESIDUAL = _F["steady_residual"]
+F_AMP_RATIO = _F["amp_ratio"]
+F_MU_FINAL = _F["mu_int_final"]
+F_OMEGA1_FINAL = _F["omega1_final"]
+F_THETA_FINAL = _F["theta_final"]
+F_TAU_FINAL = _F["tau_aa_final"]
+I_STATUS, I_REGIME, I_EARLY, I_HALF, I_OSC, I_STEPS, I_REJ, I_RHS = range(8)
+
+
+@jit
+def initial_case_state(dim, aspect_b, aspect_c, theta, phi, psi, y0, e0, mu0):
+    """Initial state of a case: unit-volume (unit-area in 2-D) stress-free ellipsoid.
+
+    Semi-axes ``a = (aspect_b aspect_c)^(-1/3)``, ``b = aspect_b a``, ``c = aspect_c a`` in 3-D
+    (``a = aspect_b^(-1/2)`` in 2-D); frame ``Rz(theta) Ry(-phi) Rx(psi)``.
+    """
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(phi), math.sin(phi)
+    cs, ss = math.cos(psi), math.sin(psi)
+    # Columns of Rz(theta) @ Ry(-phi) @ Rx(psi).
+    e0[0, 0] = ct * cp
+    e0[1, 0] = st * cp
+    e0[2, 0] = sp
+    e0[0, 1] = -ct * sp * ss - st * cs
+    e0[1, 1] = -st * sp * ss + ct * cs
+    e0[2, 1] = cp * ss
+    e0[0, 2] = -ct * sp * cs + st * ss
+    e0[1, 2] = -st * sp * cs - ct * ss
+    e0[2, 2] = cp * cs
+    if dim == 2:
+        la = -0.5 * math.log(aspect_b)
+        mu0[0] = 2.0 * la
+        mu0[1] = 2.0 * (la + math.log(aspect_b))
+        mu0[2] = 0.0
+    else:
+        la = -math.log(aspect_b * aspect_c) / 3.0
+        mu0[0] = 2.0 * la
+        mu0[1] = 2.0 * (la + math.log(aspect_b))
+        mu0[2] = 2.0 * (la + math.log(aspect_c))
+    # Psi = E diag(mu) E^T, tau = 0.
+    for i in range(y0.shape[0]):
+        y0[i] = 0.0
+    if dim == 2:
+        for c in range(2):
+            y0[0] += e0[0, c] * e0[0, c] * mu0[c]
+            y0[1] += e0[1, c] * e0[1, c] * mu0[c]
+            y0[2] += e0[0, c] * e0[1, c] * mu0[c]
+    else:
+        for c in range(3):
+            y0[0] += e0[0, c] * e0[0, c] * mu0[c]
+            y0[1] += e0[1, c] * e0[1, c] * mu0[c]
+            y0[2] += e0[2, c] * e0[2, c] * mu0[c]
+            y0[3] += e0[0, c] * e0[1, c] * mu0[c]
+            y0[4] += e0[0, c] * e0[2, c] * mu0[c]
+            y0[5] += e0[1, c] * e0[2, c] * mu0[c]
+
+
+@jit
+def _signals(dim, ws, y, e, mu_lab, theta, d0_12, sig, tau, xi):
+    """Signals at a state whose RHS has just been evaluated in ``ws``."""
+    q = ws[0]
+    d_p = ws[2]
+    from_frame(q, d_p, xi, 3)  # D^p in the lab frame
+    for r in range(3):
+        for c in range(3):
+            tau[r, c] = 0.0
+    if dim == 2:
+        unpack_sym2(y, 3, tau)
+    else:
+        unpack_sym3(y, 6, tau)
+    for r in range(3):
+        for c in range(3):
+            xi[r, c] = tau[r, c] - 2.0 * xi[r, c]  # (3.18)
+    sig[S_THETA] = theta
+    sig[S_OMEGA1] = math.exp(0.5 * (mu_lab[1] - mu_lab[0]))
+    sig[S_OMEGA2] = math.exp(0.5 * (mu_lab[2] - mu_lab[0])) if dim == 3 else math.nan
+    sig[S_MU] = xi[0, 1] / (2.0 * d0_12) if d0_12 != 0.0 else math.nan
+    sig[S_N1] = xi[0, 0] - xi[1, 1]
+    sig[S_N2] = xi[1, 1] - xi[2, 2] if dim == 3 else math.nan
+    hi = max(mu_lab[0], mu_lab[1])
+    lo = min(mu_lab[0], mu_lab[1])
+    if dim == 3:
+        hi = max(hi, mu_lab[2])
+        lo = min(lo, mu_lab[2])
+    sig[S_LNASP] = 0.5 * (hi - lo)
+
+
+@jit
+def _residual(y, f):
+    """Scaled size of the time derivative, ``max_i |f_i| / (1 + |y_i|)``."""
+    r = 0.0
+    for i in range(y.shape[0]):
+        r = max(r, abs(f[i]) / (1.0 + abs(y[i])))
+    return r
+
+
+@jit
+def _record_event(kind, t_ev, cum_ev, theta_ev, count, ev_t, ev_cum, ev_theta, ev_lnasp,
+                  ev_min, ev_max, run_min, run_max, lnasp_ev):
+    """Store an event in its ring buffer with the range of the signals since the last one."""
+    slot = count % EVENT_CAPACITY
+    ev_t[kind, slot] = t_ev
+    ev_theta[kind, slot] = theta_ev
+    ev_lnasp[kind, slot] = lnasp_ev
+    for j in range(N_SIG):
+        ev_cum[kind, slot, j] = cum_ev[j]
+    for j in range(N_RANGE):
+        lo = run_min[kind, j]
+        hi = run_max[kind, j]
+        if j == S_THETA:  # the event's own theta belongs to the interval it closes
+            lo = min(lo, theta_ev)
+            hi = max(hi, theta_ev)
+        ev_min[kind, slot, j] = lo
+        ev_max[kind, slot, j] = hi
+        run_min[kind, j] = math.inf
+        run_max[kind, j] = -math.inf
+    # ... and to the one it opens.
+    run_min[kind, S_THETA] = theta_ev
+    run_max[kind, S_THETA] = theta_ev
+
+
+@jit
+def _oscillation_amplitudes(count, ev_theta, ev_min):
+    """Amplitudes of the last two theta oscillations (between successive maxima)."""
+    last = (count - 1) % EVENT_CAPACITY
+    prev = (count - 2) % EVENT_CAPACITY
+    amp_last = 0.5 * (max(ev_theta[OSC, last], ev_theta[OSC, prev]) - ev_min[OSC, last, 0])
+    if count >= 3:
+        prev2 = (count - 3) % EVENT_CAPACITY
+        amp_prev = 0.5 * (max(ev_theta[OSC, prev], ev_theta[OSC, prev2]) - ev_min[OSC, prev, 0])
+    else:
+        amp_prev = amp_last
+    return amp_last, amp_prev
+
+
+@jit
+def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout, iout):
+    """Integrate and classify one case, writing ``FLOAT_FIELDS``/``INT_FIELDS`` into the rows.
+
+    Parameters
+    ----------
+    dim : int
+    g, aspect_b, aspect_c, theta0, phi0, psi0 : float
+        Case inputs (angles in radians).
+    l0 : float64[3, 3]
+        Velocity gradient.
+    settings : float64[12]
+        See ``softparticles.engine.settings_vector``.
+    fout : float64[len(FLOAT_FIELDS)]
+    iout : int64[len(INT_FIELDS)]
+    """
+    t_end = settings[_T_END]
+    rtol = settings[_RTOL]
+    atol = settings[_ATOL]
+    max_steps = settings[_MAX_STEPS]
+    h_max = settings[_H_MAX]
+    transient = settings[_TRANSIENT]
+    periods = int(settings[_PERIODS])
+    steady_tol = settings[_STEADY_TOL]
+    steady_hold = settings[_STEADY_HOLD]
+    max_ln_aspect = math.log(settings[_MAX_ASPECT])
+    min_amp = settings[_MIN_AMP]
+    early = settings[_EARLY] != 0.0
+    t_final_window = transient + 0.5 * (t_end - transient) if t_end > transient else 0.5 * t_end
+    two_over_g = 2.0 / g
+    d0_12 = 0.5 * (l0[0, 1] + l0[1, 0])
+
+    n = 6 if dim == 2 else 12
+    ws = new_workspace()
+    tws = new_tracking_workspace()
+    k = np.empty((7, n))
+    y = np.empty(n)
+    y_new = np.empty(n)
+    y_tmp = np.empty(n)
+    yd_tmp = np.empty(n)
+    f_tmp = np.empty(n)
+    e = np.empty((3, 3))
+    e_start = np.empty((3, 3))
+    e_tmp = np.empty((3, 3))
+    mu_lab = np.empty(3)
+    mu_tmp = np.empty(3)
+    q_save = np.empty((3, 3))
+    mu_save = np.empty(3)
+    m3 = np.empty((3, 3))
+    q3 = np.empty((3, 3))
+    v3 = np.empty(3)
+    tau = np.empty((3, 3))
+    xi = np.empty((3, 3))
+    theta = np.empty(1)
+    sig = np.empty(N_SIG)
+    sig_prev = np.empty(N_SIG)
+    cum = np.zeros(N_SIG)
+    cum_ev = np.empty(N_SIG)
+    ev_t = np.empty((2, EVENT_CAPACITY))
+    ev_theta = np.empty((2, EVENT_CAPACITY))
+    ev_lnasp = np.empty((2, EVENT_CAPACITY))
+    ev_cum = np.empty((2, EVENT_CAPACITY, N_SIG))
+    ev_min = np.empty((2, EVENT_CAPACITY, N_RANGE))
+    ev_max = np.empty((2, EVENT_CAPACITY, N_RANGE))
+    run_min = np.full((4, N_RANGE), math.inf)  # rows: HALF, OSC, final window, steady
+    run_max = np.full((4, N_RANGE), -math.inf)
+    cp_t = np.full(2, math.nan)  # checkpoints: final window, steady
+    cp_cum = np.zeros((2, N_SIG))
+    cp_theta = np.zeros(2)
+    cp_lnasp = np.zeros(2)
+
+    initial_case_state(dim, aspect_b, aspect_c, theta0, phi0, psi0, y, e, mu_lab)
+    rhs(dim, y, k[0], l0, two_over_g, 0, ws)
+    n_rhs = 1
+    established = np.zeros(3, dtype=np.int64)
+    update_established(dim, mu_lab, established)
+    match_frame(dim, e, mu_lab, established, ws[0], ws[1], e_tmp, mu_tmp)
+    e[:, :] = e_tmp
+    mu_lab[:] = mu_tmp
+    update_established(dim, mu_lab, established)
+    theta[0] = math.atan2(e[1, 0], e[0, 0])
+    _signals(dim, ws, y, e, mu_lab, theta[0], d0_12, sig_prev, tau, xi)
+    _, rate_prev = theta_rate_from_eig(dim, ws[0], ws[1], k[0], e, theta[0], m3)
+    lnasp_max = sig_prev[S_LNASP]
+    # Until the final window opens, its checkpoint is t = 0 (a case may stop before).
+    cp_theta[0] = sig_prev[S_THETA]
+    cp_lnasp[0] = sig_prev[S_LNASP]
+    for j in range(N_RANGE):
+        run_min[2, j] = sig_prev[j]
+        run_max[2, j] = sig_prev[j]
+    final_window_open = False
+
+    h = initial_step(dim, l0, two_over_g, 0, ws, y, k[0], t_end, rtol, atol, y_tmp, f_tmp)
+    n_rhs += 1
+    t = 0.0
+    err_old = ERR_OLD_FLOOR
+    rejected_last = False
+    non_finite_last = False
+    status = STATUS_SUCCESS
+    n_acc = 0
+    n_rej = 0
+    n_half = 0
+    half_dir = 0
+    n_osc = 0
+    residual = _residual(y, k[0])
+    steady_since = math.nan
+    stretched = False
+    stop_early = False
+    regime_early = -1
+
+    while t < t_end:
+        if n_acc + n_rej >= max_steps:
+            status = STATUS_MAX_STEPS
+            break
+        h = min(h, h_max)
+        last = False
+        if t + h >= t_end - 64.0 * _EPS * max(abs(t_end), 1.0):
+            h = t_end - t
+            last = True
+        if not h > 16.0 * _EPS * max(abs(t), 1.0):
+            status = STATUS_NON_FINITE if non_finite_last else STATUS_STEP_UNDERFLOW
+            break
+        err = dopri5_step(dim, l0, two_over_g, 0, ws, y, h, k, y_new, y_tmp, rtol, atol)
+        n_rhs += 6
+        finite = all_finite(y_new)
+        if not finite or not err <= 1.0:
+            n_rej += 1
+            rejected_last = True
+            non_finite_last = not finite
+            h = retry_step_size(h, err)
+            continue
+        t_new = t_end if last else t + h
+        n_acc += 1
+
+        # Labels and theta at the end of the step.
+        q_save[:, :] = ws[0]
+        mu_save[:] = ws[1]
+        e_start[:, :] = e
+        theta_start = theta[0]
+        follow_labels(dim, h, y, k, 0.0, 1.0, e, mu_lab, established, q_save, mu_save, theta,
+                      tws)
+        _signals(dim, ws, y_new, e, mu_lab, theta[0], d0_12, sig, tau, xi)
+        _, rate = theta_rate_from_eig(dim, q_save, mu_save, k[6], e, theta[0], m3)
+
+        # Events inside the step, located on the dense output.
+        lvl_start = math.floor((theta_start + 0.5 * math.pi) / math.pi)
+        lvl_end = math.floor((theta[0] + 0.5 * math.pi) / math.pi)
+        if lvl_end != lvl_start:
+            direction = 1 if lvl_end > lvl_start else -1
+            level = (max(lvl_start, lvl_end)) * math.pi - 0.5 * math.pi
+            s_ev = locate_theta_level(dim, level, h, y, k, e_start, theta_start, theta[0], y_tmp,
+                                      yd_tmp, m3, q3, v3)
+            t_ev = t + s_ev * h
+            if t_ev >= transient:
+                if direction != half_dir:
+                    n_half = 0
+                    half_dir = direction
+                for j in range(N_SIG):
+                    cum_ev[j] = cum[j] + s_ev * h * (sig_prev[j] + 0.5 * s_ev * (sig[j]
+                                                                                - sig_prev[j]))
+                _record_event(HALF, t_ev, cum_ev, level, n_half, ev_t, ev_cum, ev_theta,
+                              ev_lnasp, ev_min, ev_max, run_min, run_max,
+                              sig_prev[S_LNASP] + s_ev * (sig[S_LNASP] - sig_prev[S_LNASP]))
+                n_half += 1
+        if rate_prev > 0.0 and rate <= 0.0:
+            s_ev, th_ev = locate_theta_maximum(dim, h, y, k, e_start, theta_start, rate_prev,
+                                               rate, y_tmp, yd_tmp, m3, q3, v3)
+            t_ev = t + s_ev * h
+            if t_ev >= transient:
+                for j in range(N_SIG):
+                    cum_ev[j] = cum[j] + s_ev * h * (sig_prev[j] + 0.5 * s_ev * (sig[j]
+                                                                                - sig_prev[j]))
+                _record_event(OSC, t_ev, cum_ev, th_ev, n_osc, ev_t, ev_cum, ev_theta, ev_lnasp,
+                              ev_min, ev_max, run_min, run_max,
+                              sig_prev[S_LNASP] + s_ev * (sig[S_LNASP] - sig_prev[S_LNASP]))
+                n_osc += 1
+
+        # Running integrals and ranges.
+        for j in range(N_SIG):
+            cum[j] += 0.5 * h * (sig_prev[j] + sig[j])
+        for row in range(4):
+            for j in range(N_RANGE):
+                run_min[row, j] = min(run_min[row, j], sig[j])
+                run_max[row, j] = max(run_max[row, j], sig[j])
+        residual = _residual(y_new, k[6])
+        lnasp_max = max(lnasp_max, sig[S_LNASP])
+
+        # Checkpoints: start of the final window; start of the current steady interval.
+        if not final_window_open and t_new >= t_final_window:
+            final_window_open = True
+            cp_t[0] = t_new
+            cp_theta[0] = sig[S_THETA]
+            cp_lnasp[0] = sig[S_LNASP]
+            for j in range(N_SIG):
+                cp_cum[0, j] = cum[j]
+            for j in range(N_RANGE):
+                run_min[2, j] = sig[j]
+                run_max[2, j] = sig[j]
+        # Steady: theta, omega1, omega2 stay within steady_tol (relative) for steady_hold;
+        # a range test, because at small G an explicit stepper jitters at its stability limit
+        # and the derivative itself never becomes small.
+        drifted = math.isnan(steady_since)
+        for j in range(N_RANGE):
+            if dim == 2 and j == S_OMEGA2:
+                continue
+            lo = min(run_min[3, j], sig[j])
+            hi = max(run_max[3, j], sig[j])
+            if hi - lo > steady_tol * (1.0 + abs(sig[j])):
+                drifted = True
+        if drifted:
+            steady_since = t_new
+            cp_t[1] = t_new
+            cp_theta[1] = sig[S_THETA]
+            cp_lnasp[1] = sig[S_LNASP]
+            for j in range(N_SIG):
+                cp_cum[1, j] = cum[j]
+            for j in range(N_RANGE):
+                run_min[3, j] = sig[j]
+                run_max[3, j] = sig[j]
+
+        y[:] = y_new
+        k[0, :] = k[6, :]
+        t = t_new
+        sig_prev[:] = sig
+        rate_prev = rate
+        h = next_step_size(h, err, err_old, rejected_last)
+        err_old = max(err, ERR_OLD_FLOOR)
+        rejected_last = False
+        non_finite_last = False
+
+        # Stop as soon as the regime is settled.
+        if sig[S_LNASP] > max_ln_aspect:
+            stretched = True
+            stop_early = not last
+            break
+        if early and t >= transient:
+            if not math.isnan(steady_since) and t - steady_since >= steady_hold:
+                regime_early = REGIME_STEADY
+            elif n_half >= 2 * periods + 1:
+                regime_early = REGIME_TUMBLING
+            elif n_half < 3 and n_osc >= max(periods + 1, MIN_OSCILLATIONS):
+                amp_last, amp_prev = _oscillation_amplitudes(n_osc, ev_theta, ev_min)
+                if amp_last >= min_amp and amp_last >= SUSTAINED * amp_prev:
+                    regime_early = REGIME_TREMBLING
+            if regime_early >= 0:
+                stop_early = not last
+                break
+
+    if status == STATUS_SUCCESS and not all_finite(y):
+        status = STATUS_NON_FINITE
+
+    # Features of the analysis window.
+    steady_held = (not math.isnan(steady_since)) and (t - steady_since >= steady_hold)
+    amp_last = 0.0
+    amp_prev = 0.0
+    if n_osc >= 2:
+        amp_last, amp_prev = _oscillation_amplitudes(n_osc, ev_theta, ev_min)
+    amp_ratio = amp_last / amp_prev if amp_prev > 0.0 else math.nan
+
+    # Window: events for periodic regimes, checkpoints otherwise.
+    kind = -1
+    n_int = 0
+    if not steady_held and n_half >= 3:
+        kind = HALF
+        n_int = min(2 * periods, n_half - 1)
+    elif not steady_held and n_osc >= 2:
+        kind = OSC
+        n_int = min(periods, n_osc - 1)
+    for j in range(N_SIG):
+        cum_ev[j] = cum[j]
+    if kind >= 0:
+        count = n_half if kind == HALF else n_osc
+        i_last = (count - 1) % EVENT_CAPACITY
+        i_first = (count - 1 - n_int) % EVENT_CAPACITY
+        w_start = ev_t[kind, i_first]
+        w_end = ev_t[kind, i_last]
+        span = w_end - w_start
+        for j in range(N_SIG):
+            cum_ev[j] = (ev_cum[kind, i_last, j] - ev_cum[kind, i_first, j]) / span
+        theta_rate = (ev_theta[kind, i_last] - ev_theta[kind, i_first]) / span
+        lnasp_rate = (ev_lnasp[kind, i_last] - ev_lnasp[kind, i_first]) / span
+        for j in range(N_RANGE):
+            lo = math.inf
+            hi = -math.inf
+            for back in range(n_int):
+                slot = (count - 1 - back) % EVENT_CAPACITY
+                lo = min(lo, ev_min[kind, slot, j])
+                hi = max(hi, ev_max[kind, slot, j])
+            run_min[0, j] = lo
+            run_max[0, j] = hi
+        fout[F_PERIOD] = span / n_int * (2.0 if kind == HALF else 1.0)
+        fout[F_HALF_PERIOD] = span / n_int if kind == HALF else math.nan
+        fout[F_SETTLING] = w_start
+    else:
+        cp = 1 if steady_held else 0
+        w_start = cp_t[cp] if (steady_held or final_window_open) else 0.0
+        span = t - w_start
+        for j in range(N_SIG):
+            cum_ev[j] = (cum[j] - cp_cum[cp, j]) / span if span > 0.0 else sig_prev[j]
+        theta_rate = (sig_prev[S_THETA] - cp_theta[cp]) / span if span > 0.0 else 0.0
+        lnasp_rate = (sig_prev[S_LNASP] - cp_lnasp[cp]) / span if span > 0.0 else 0.0
+        for j in range(N_RANGE):
+            run_min[0, j] = run_min[2 + cp, j]
+            run_max[0, j] = run_max[2 + cp, j]
+        fout[F_PERIOD] = math.nan
+        fout[F_HALF_PERIOD] = math.nan
+        fout[F_SETTLING] = steady_since if steady_held else math.nan
+
+    regime = classify(status == STATUS_SUCCESS, stretched, steady_held, n_half, n_osc, amp_last,
+                      amp_ratio if not math.isnan(amp_ratio) else 0.0, lnasp_rate, min_amp)
+    if status != STATUS_SUCCESS:
+        regime = REGIME_FAILED
+
+    fout[F_T_STOP] = t
+    fout[F_WINDOW_START] = w_start
+    for j in range(N_RANGE):
+        fout[F_THETA_MEAN + 2 * j] = cum_ev[j]
+        fout[F_THETA_MEAN + 2 * j + 1] = 0.5 * (run_max[0, j] - run_min[0, j])
+    if dim == 2:
+        fout[F_THETA_MEAN + 4] = math.nan
+        fout[F_THETA_MEAN + 5] = math.nan
+    for j in range(3):
+        fout[F_THETA_MEAN + 6 + j] = cum_ev[S_MU + j]
+    fout[F_THETA_RATE] = theta_rate
+    fout[F_LNASP_RATE] = lnasp_rate
+    fout[F_ASPECT_MAX] = math.exp(lnasp_max)
+    fout[F_RESIDUAL] = residual
+    fout[F_AMP_RATIO] = amp_ratio
+    # Final state (the paper's 11 variables and the rheology).
+    for j in range(3):
+        fout[F_MU_FINAL + j] = sig_prev[S_MU + j]
+    fout[F_OMEGA1_FINAL] = sig_prev[S_OMEGA1]
+    fout[F_OMEGA1_FINAL + 1] = sig_prev[S_OMEGA2]
+    fout[F_THETA_FINAL] = theta[0]
+    fout[F_THETA_FINAL + 1] = math.asin(max(-1.0, min(1.0, e[2, 0]))) if dim == 3 else math.nan
+    fout[F_THETA_FINAL + 2] = math.atan2(e[2, 1], e[2, 2]) if dim == 3 else math.nan
+    for r in range(3):
+        for c in range(3):
+            tau[r, c] = 0.0
+    if dim == 2:
+        unpack_sym2(y, 3, tau)
+    else:
+        unpack_sym3(y, 6, tau)
+    to_frame(e, tau, xi, 3)
+    fout[F_TAU_FINAL] = xi[0, 0]
+    fout[F_TAU_FINAL + 1] = xi[1, 1]
+    fout[F_TAU_FINAL + 2] = xi[2, 2] if dim == 3 else math.nan
+    fout[F_TAU_FINAL + 3] = xi[0, 1]
+    fout[F_TAU_FINAL + 4] = xi[0, 2] if dim == 3 else math.nan
+    fout[F_TAU_FINAL + 5] = xi[1, 2] if dim == 3 else math.nan
+
+    iout[I_STATUS] = status
+    iout[I_REGIME] = regime
+    iout[I_EARLY] = 1 if stop_early else 0
+    iout[I_HALF] = n_half
+    iout[I_OSC] = n_osc
+    iout[I_STEPS] = n_acc
+    iout[I_REJ] = n_rej
+    iout[I_RHS] = n_rhs
+
+
+@jit_parallel
+def _run_batch_kernel(dim, g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
+    for i in numba.prange(g.shape[0]):
+        integrate_case(dim, g[i], aspect_b[i], aspect_c[i], angles[i, 0], angles[i, 1],
+                       angles[i, 2], l0[i], settings, fout[i], iout[i])
+
+
+def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
+    """Run a chunk of cases in parallel.
+
+    Parameters
+    ----------
+    dim : int
+    g, aspect_b, aspect_c : float64[n]
+    angles : float64[n, 3]
+        theta0, phi0, psi0 in radians.
+    l0 : float64[n, 3, 3]
+    settings : float64[12]
+    threads : int, optional
+        numba threads for this call; the previous setting is restored afterwards.
+
+    Returns
+    -------
+    floats : float64[n, len(FLOAT_FIELDS)]
+    ints : int64[n, len(INT_FIELDS)]
+    """
+    n = len(g)
+    fout = np.full((n, len(FLOAT_FIELDS)), np.nan)
+    iout = np.zeros((n, len(INT_FIELDS)), dtype=np.int64)
+    args = (int(dim), np.ascontiguousarray(g, dtype=np.float64),
+            np.ascontiguousarray(aspect_b, dtype=np.float64),
+            np.ascontiguousarray(aspect_c, dtype=np.float64),
+            np.ascontiguousarray(angles, dtype=np.float64),
+            np.ascontiguousarray(l0, dtype=np.float64),
+            np.ascontiguousarray(settings, dtype=np.float64), fout, iout)
+    previous = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(int(threads))
+    # Cases differ in cost by orders of magnitude: hand them out one at a time.
+    previous_chunk = numba.set_parallel_chunksize(1)
+    try:
+        _run_batch_kernel(*args)
+    finally:
+        numba.set_parallel_chunksize(previous_chunk)
+        numba.set_num_threads(previous)
+    return fout, iout
+
+
+__all__ = ["FLOAT_FIELDS", "INT_FIELDS", "STATUS_MAX_STEPS", "STATUS_NON_FINITE",
+           "STATUS_STEP_UNDERFLOW", "integrate_case", "run_batch"]

@@ -1,0 +1,194 @@
+"""Orientation signals on the dense output, and root finding for event location.
+
+Two kinds of events are located inside an accepted step, on its continuous extension rather
+than on sampled output:
+
+* half-turns: the unwrapped azimuth theta of axis a crosses ``-pi/2 + j pi`` (axis a along the
+  gradient direction x2);
+* orientation maxima: ``d theta/dt`` changes sign from + to -.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .._jit import jit
+from .dopri5 import DENSE_P, N_STAGES, dense_output
+from .tracking import eig_log_shape, unwrap_angle
+
+# Root-finding tolerance on the step fraction s, and iteration cap.
+S_TOL = 1e-10
+MAX_ITER = 60
+
+
+@jit
+def dense_derivative(s, k, out):
+    """``dy/dt`` of the continuous extension at fraction s of the last step."""
+    n = out.shape[0]
+    s2 = s * s
+    s3 = s2 * s
+    for i in range(n):
+        acc = 0.0
+        for j in range(N_STAGES):
+            acc += k[j, i] * (DENSE_P[j, 0] + 2.0 * DENSE_P[j, 1] * s + 3.0 * DENSE_P[j, 2] * s2
+                              + 4.0 * DENSE_P[j, 3] * s3)
+        out[i] = acc
+
+
+@jit
+def _axis_a(q, mu, e_ref):
+    """Index of the eigenvector closest to the reference axis a, and the sign aligning it."""
+    best = 0
+    best_dot = 0.0
+    for j in range(3):
+        d = q[0, j] * e_ref[0, 0] + q[1, j] * e_ref[1, 0] + q[2, j] * e_ref[2, 0]
+        if abs(d) > abs(best_dot):
+            best_dot = d
+            best = j
+    return best, (1.0 if best_dot >= 0.0 else -1.0)
+
+
+@jit
+def theta_and_rate(dim, y, ydot, e_ref, theta_ref, m, q, mu):
+    """Azimuth theta of axis a (unwrapped near ``theta_ref``) and its rate, from a state.
+
+    Parameters
+    ----------
+    dim : int
+    y, ydot : float64[n]
+        State and its time derivative.
+    e_ref : float64[3, 3]
+        A nearby labelled frame (column 0: axis a), to identify axis a and its sign.
+    theta_ref : float
+        Nearby unwrapped theta.
+    m, q, mu : scratch (3x3, 3x3, 3).
+
+    Returns
+    -------
+    theta, rate : float
+    """
+    eig_log_shape(dim, y, m, q, mu)
+    return theta_rate_from_eig(dim, q, mu, ydot, e_ref, theta_ref, m)
+
+
+@jit
+def theta_rate_from_eig(dim, q, mu, ydot, e_ref, theta_ref, m):
+    """As :func:`theta_and_rate` with the eigen-decomposition of log A given (q, mu).
+
+    ``d theta/dt`` follows from ``de_a/dt = sum_j (e_j . dPsi/dt e_a) / (mu_a - mu_j) e_j``,
+    first-order perturbation of the eigenvector of Psi = log A.
+    """
+    a, sign = _axis_a(q, mu, e_ref)
+    ex = sign * q[0, a]
+    ey = sign * q[1, a]
+    theta = unwrap_angle(math.atan2(ey, ex), theta_ref)
+    # dPsi/dt in the lab frame (symmetric), from the packed derivative.
+    if dim == 2:
+        for r in range(3):
+            for c in range(3):
+                m[r, c] = 0.0
+        m[0, 0] = ydot[0]
+        m[1, 1] = ydot[1]
+        m[0, 1] = ydot[2]
+        m[1, 0] = ydot[2]
+    else:
+        m[0, 0] = ydot[0]
+        m[1, 1] = ydot[1]
+        m[2, 2] = ydot[2]
+        m[0, 1] = ydot[3]
+        m[1, 0] = ydot[3]
+        m[0, 2] = ydot[4]
+        m[2, 0] = ydot[4]
+        m[1, 2] = ydot[5]
+        m[2, 1] = ydot[5]
+    dex = 0.0
+    dey = 0.0
+    for j in range(dim):
+        if j == a:
+            continue
+        gap = mu[a] - mu[j]
+        if abs(gap) < 1e-12:
+            continue
+        coupling = 0.0
+        for r in range(3):
+            for c in range(3):
+                coupling += q[r, j] * m[r, c] * q[c, a]
+        coupling *= sign / gap
+        dex += coupling * q[0, j]
+        dey += coupling * q[1, j]
+    norm2 = ex * ex + ey * ey
+    rate = (ex * dey - ey * dex) / norm2 if norm2 > 0.0 else 0.0
+    return theta, rate
+
+
+@jit
+def theta_on_step(dim, s, h, y, k, e_ref, theta_ref, y_tmp, yd_tmp, m, q, mu):
+    """``theta`` and ``d theta/dt`` at fraction s of the last step (dense output)."""
+    dense_output(s, h, y, k, y_tmp)
+    dense_derivative(s, k, yd_tmp)
+    return theta_and_rate(dim, y_tmp, yd_tmp, e_ref, theta_ref, m, q, mu)
+
+
+@jit
+def locate_theta_level(dim, level, h, y, k, e_ref, theta0, theta1, y_tmp, yd_tmp, m, q, mu):
+    """Step fraction where theta crosses ``level`` (theta0, theta1 bracket it); Illinois."""
+    s_lo = 0.0
+    s_hi = 1.0
+    f_lo = theta0 - level
+    f_hi = theta1 - level
+    side = 0
+    s = 0.5
+    for _ in range(MAX_ITER):
+        s = (s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (s_lo + s_hi)
+        if not s_lo < s < s_hi:
+            s = 0.5 * (s_lo + s_hi)
+        th, _ = theta_on_step(dim, s, h, y, k, e_ref, theta0 + s * (theta1 - theta0), y_tmp,
+                              yd_tmp, m, q, mu)
+        f = th - level
+        if f == 0.0 or s_hi - s_lo < S_TOL:
+            break
+        if (f > 0.0) == (f_lo > 0.0):
+            s_lo = s
+            f_lo = f
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        else:
+            s_hi = s
+            f_hi = f
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+    return s
+
+
+@jit
+def locate_theta_maximum(dim, h, y, k, e_ref, theta0, rate0, rate1, y_tmp, yd_tmp, m, q, mu):
+    """Step fraction where ``d theta/dt`` changes sign (rate0 > 0 >= rate1); returns (s, theta)."""
+    s_lo = 0.0
+    s_hi = 1.0
+    f_lo = rate0
+    f_hi = rate1
+    side = 0
+    s = 0.5
+    th = theta0
+    for _ in range(MAX_ITER):
+        s = (s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (s_lo + s_hi)
+        if not s_lo < s < s_hi:
+            s = 0.5 * (s_lo + s_hi)
+        th, f = theta_on_step(dim, s, h, y, k, e_ref, theta0, y_tmp, yd_tmp, m, q, mu)
+        if f == 0.0 or s_hi - s_lo < S_TOL:
+            break
+        if (f > 0.0) == (f_lo > 0.0):
+            s_lo = s
+            f_lo = f
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        else:
+            s_hi = s
+            f_hi = f
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+    return s, th
