@@ -63,7 +63,6 @@ from softparticles.kernels.shape_tensors import (
 from softparticles.kernels.trajectory import integrate_trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
-KERNEL_SOURCES = (ROOT / "src" / "softparticles" / "kernels", ROOT / "src" / "softparticles")
 OUTPUT = ROOT / "benchmarks" / "output" / "core.md"
 SYM3 = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 SHEAR = named_velocity_gradient("shear")
@@ -657,22 +656,47 @@ CACHED_KERNELS = (integrate_trajectory, rhs_3d, rhs_2d, shape_coefficients_3d,
 
 
 def source_stamps():
-    """Modification times of the compiled code's sources (``kernels/*.py`` and ``_jit.py``)."""
-    files = [*sorted(KERNEL_SOURCES[0].glob("*.py")), KERNEL_SOURCES[1] / "_jit.py"]
-    return {f.relative_to(ROOT).as_posix(): f.stat().st_mtime for f in files if f.exists()}
+    """Modification times of the loaded ``softparticles`` modules' files, keyed by path."""
+    stamps = {}
+    for name, module in list(sys.modules.items()):
+        if name.split(".")[0] == "softparticles" and getattr(module, "__file__", None):
+            path = Path(module.__file__).resolve()
+            stamps[str(path)] = path.stat().st_mtime
+    return stamps
 
 
-def consistency_warnings(stamps_start):
+def kernel_sources(dispatcher):
+    """Source files whose compiled code a cached kernel may contain.
+
+    Its own module, and transitively the modules of every jitted function visible in the
+    globals of those modules, plus ``_jit.py`` (the compilation options).
+    """
+    seen = {}
+    stack = [sys.modules[dispatcher.py_func.__module__]]
+    while stack:
+        module = stack.pop()
+        if module.__name__ in seen:
+            continue
+        seen[module.__name__] = str(Path(module.__file__).resolve())
+        for value in vars(module).values():
+            if isinstance(value, numba.core.dispatcher.Dispatcher):
+                stack.append(sys.modules[value.py_func.__module__])
+    jit_options = Path(sys.modules["softparticles._jit"].__file__).resolve()
+    return sorted({*seen.values(), str(jit_options)})
+
+
+def consistency_warnings(start_time):
     """Warnings about results that may not reflect the current sources.
 
-    Two cases: a source file changed while the benchmark ran (another process edited the
-    package), or a source file is newer than the cache index of a kernel this run loaded. Numba
-    rechecks only the kernel's own file, so a kernel cached before an edit of a file it calls
-    may still run the old code (numba issue #1833).
+    Two cases: the file of a loaded ``softparticles`` module changed after ``start_time`` (the
+    wall-clock start of the run: another process edited the package meanwhile), or a source
+    file is newer than the cache index of a kernel this run loaded. Numba rechecks only the
+    kernel's own file, so a kernel cached before an edit of a file it calls may still run the
+    old code (numba issue #1833).
     """
     stamps = source_stamps()
     out = []
-    changed = sorted(k for k in stamps if stamps[k] != stamps_start.get(k))
+    changed = sorted(_short(k) for k, t in stamps.items() if t > start_time)
     if changed:
         out.append("sources changed during this run (" + ", ".join(changed) + "): the numbers "
                    "may mix code versions; re-run.")
@@ -680,12 +704,21 @@ def consistency_warnings(stamps_start):
         f = disp.py_func
         stem = f"{f.__module__.rsplit('.', 1)[-1]}.{f.__qualname__}-{f.__code__.co_firstlineno}"
         for index in Path(disp.stats.cache_path).glob(stem + ".*nbi"):
-            newer = sorted(k for k, t in stamps.items() if t > index.stat().st_mtime)
+            newer = [_short(k) for k in kernel_sources(disp)
+                     if k in stamps and stamps[k] > index.stat().st_mtime]
             if newer:
                 out.append(f"the cache of {stem} is older than {', '.join(newer)}: it may hold "
                            "code compiled from older sources; run `softparticles cache-clear` "
                            "and re-run.")
     return out
+
+
+def _short(path):
+    """``path`` relative to the repository when inside it."""
+    try:
+        return Path(path).relative_to(ROOT).as_posix()
+    except ValueError:
+        return str(path)
 
 
 # --------------------------------------------------------------------------------------------
@@ -780,8 +813,10 @@ def report(mode, first, shape_rows, rhs_out, traj, compile_out, elapsed, setting
         f"3-D simple shear, {N_OUT} output times. Wall time: median [min, max] of "
         f"{settings.repeat_simulate} (simulate, warm) / {settings.repeat_scipy} (scipy) runs. "
         "Error: max |A - A_ref| over all output times and components, A_ref from "
-        "naive.solve_reference (DOP853, rtol = atol = 1e-12). simulate's RHS count includes one "
-        "evaluation per output row (for D^p in the output); scipy's nfev does not.",
+        "naive.solve_reference (DOP853, rtol = atol = 1e-12). simulate n_rhs is "
+        "df.attrs['n_rhs'], which counts the integration only: each output row costs one more, "
+        f"uncounted RHS (for D^p), so 'kernel ns / RHS' divides by n_rhs + {N_OUT}. scipy's nfev "
+        "counts the integration only too (its output is interpolated).",
         "",
     ]
     rows = []
@@ -793,7 +828,7 @@ def report(mode, first, shape_rows, rhs_out, traj, compile_out, elapsed, setting
             r["case"], r["tol"], spread(r["sim_times"], 1e3) + " ms",
             spread(r["kernel_times"], 1e3) + " ms", spread(r["sp_times"], 1e3) + " ms",
             f"{sp_med / sim_med:.0f}x", f"{r['sim_nrhs']} ({r['sim_steps']} steps)",
-            r["sp_nfev"], _sig(kernel_med / r["kernel_nrhs"] * 1e9),
+            r["sp_nfev"], _sig(kernel_med / (r["kernel_nrhs"] + N_OUT) * 1e9),
             _sig(sp_med / r["sp_nfev"] * 1e6), f"{r['sim_err']:.1e}", f"{r['sp_err']:.1e}",
         ))
     lines += [
@@ -848,7 +883,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     settings = QUICK if args.quick else FULL
     load_start = load_average()
-    stamps_start = source_stamps()
+    start_time = time.time()
     start = time.perf_counter()
     naive = load_naive()
     rng = np.random.default_rng(SEED)
@@ -867,7 +902,7 @@ def main(argv=None):
     log("compilation (two fresh processes)")
     compile_out = bench_compile()
     elapsed = time.perf_counter() - start
-    warnings = consistency_warnings(stamps_start)
+    warnings = consistency_warnings(start_time)
     for w in warnings:
         log(f"WARNING: {w}")
     text = report("quick" if args.quick else "full", first, shape_rows, rhs_out, traj,

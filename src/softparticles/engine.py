@@ -86,7 +86,7 @@ CLASSIFICATION_DEFAULTS = {
     "steady_tol": 1e-6,
     "steady_hold": 10.0,
     "max_aspect": 1e4,
-    "min_amplitude": 1e-3,
+    "min_amplitude": 1e-5,
     "early_stop": True,
 }
 
