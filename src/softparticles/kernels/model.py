@@ -210,50 +210,85 @@ def rhs_3d(y, dydt, l0, two_over_g, pr_method, ws):
 def rhs_2d(y, dydt, l0, two_over_g, pr_method, ws):
     """Time derivative of the 2-D state (elliptic cylinder in the x1-x2 plane), eq. (A8) content.
 
-    Same conventions as :func:`rhs_3d` on the upper-left 2x2 blocks; P and R from (A7).
-    ``pr_method`` is accepted for a uniform signature (2-D always uses the closed form).
+    Same equations as :func:`rhs_3d` on the x1-x2 plane, written out in scalars: with the
+    principal angle phi of Psi, frame changes only need ``cos 2 phi`` and ``sin 2 phi``, and
+    P, R (A7) and ``d coth(d/2)`` all follow from one ``exp``. ``pr_method`` is accepted for a
+    uniform signature (2-D always uses the closed form).
     """
-    q, mu, d_p, w_p, psi, tau, x, t_p, dpsi, dtau = ws[:10]
+    q = ws[0]
+    mu = ws[1]
+    d_p = ws[2]
+    w_p = ws[3]
     psi00 = y[0]
     psi11 = y[1]
     psi01 = y[2]
     half_diff = 0.5 * (psi00 - psi11)
     radius = math.sqrt(half_diff * half_diff + psi01 * psi01)
     mid = 0.5 * (psi00 + psi11)
-    mu[0] = mid + radius
-    mu[1] = mid - radius
-    mu[2] = 0.0
-    angle = 0.5 * math.atan2(psi01, half_diff)
-    c = math.cos(angle)
-    s = math.sin(angle)
-    for i in range(3):
-        for j in range(3):
-            q[i, j] = 0.0
+    if radius > 0.0:
+        c2 = half_diff / radius  # cos 2 phi
+        s2 = psi01 / radius  # sin 2 phi
+    else:
+        c2 = 1.0
+        s2 = 0.0
+    # Half angle phi in (-pi/2, pi/2], so cos phi >= 0; pick the well-conditioned branch.
+    if c2 >= 0.0:
+        c = math.sqrt(0.5 * (1.0 + c2))
+        s = 0.5 * s2 / c
+    else:
+        s = math.sqrt(0.5 * (1.0 - c2))
+        if s2 < 0.0:
+            s = -s
+        c = 0.5 * s2 / s
     q[0, 0] = c
     q[1, 0] = s
     q[0, 1] = -s
     q[1, 1] = c
     q[2, 2] = 1.0
+    mu[0] = mid + radius
+    mu[1] = mid - radius
+    mu[2] = 0.0
 
-    # (A7) with v = ln(a/b)/2 = (mu_0 - mu_1)/4.
-    p11, p66, r66 = shape_coefficients_2d(0.5 * radius)
+    # (A7) with v = ln(a/b)/2 = radius/2 and x = exp(-2 v): tanh v = (1 - x)/(1 + x),
+    # omega/(1 + omega)^2 = 1/(4 cosh^2 v) = x/(1 + x)^2.
+    x = math.exp(-radius)
+    quarter_sech2 = x / ((1.0 + x) * (1.0 + x))
+    p11 = 0.5 * quarter_sech2
+    p66 = 0.25 * (1.0 - 2.0 * quarter_sech2)
+    r66 = 0.25 * (1.0 - x) / (1.0 + x)
+    # d coth(d/2) with d = mu0 - mu1 = 2 radius.
+    if radius < 5e-4:
+        d2 = 4.0 * radius * radius
+        g_coth = 2.0 + d2 / 6.0 - d2 * d2 / 360.0
+    else:
+        x2 = x * x
+        g_coth = 2.0 * radius * (1.0 + x2) / (1.0 - x2)
 
-    unpack_sym2(y, 3, tau)
-    to_frame(q, l0, x, 2)
-    to_frame(q, tau, t_p, 2)
+    # Frame change to the principal axes (double-angle form).
+    l00 = l0[0, 0]
+    l11 = l0[1, 1]
+    d0_mean = 0.5 * (l00 + l11)
+    d0_half = 0.5 * (l00 - l11)
+    d0_01 = 0.5 * (l0[0, 1] + l0[1, 0])
+    w0_01 = 0.5 * (l0[0, 1] - l0[1, 0])  # invariant under rotations about x3
+    dp00 = d0_mean + c2 * d0_half + s2 * d0_01
+    dp11 = d0_mean - c2 * d0_half - s2 * d0_01
+    dp01 = -s2 * d0_half + c2 * d0_01
+    t_mean = 0.5 * (y[3] + y[4])
+    t_half = 0.5 * (y[3] - y[4])
+    t01_lab = y[5]
+    t00 = t_mean + c2 * t_half + s2 * t01_lab
+    t11 = t_mean - c2 * t_half - s2 * t01_lab
+    t01 = -s2 * t_half + c2 * t01_lab
 
     # (3.19): D' is traceless, so (I - 2P) acts on the diagonal as the factor 1 - 4 P_1111.
-    shear_diff = t_p[0, 0] - t_p[1, 1]
-    d00 = (x[0, 0] - p11 * shear_diff) / (1.0 - 4.0 * p11)
-    d11 = (x[1, 1] + p11 * shear_diff) / (1.0 - 4.0 * p11)
-    d0_01 = 0.5 * (x[0, 1] + x[1, 0])
-    w0_01 = 0.5 * (x[0, 1] - x[1, 0])
-    d01 = (d0_01 - 2.0 * p66 * t_p[0, 1]) / (1.0 - 4.0 * p66)
-    w01 = w0_01 - 2.0 * r66 * (t_p[0, 1] - 2.0 * d01)
-    for i in range(3):
-        for j in range(3):
-            d_p[i, j] = 0.0
-            w_p[i, j] = 0.0
+    shear_diff = t00 - t11
+    inv = 1.0 / (1.0 - 4.0 * p11)
+    d00 = (dp00 - p11 * shear_diff) * inv
+    d11 = (dp11 + p11 * shear_diff) * inv
+    d01 = (dp01 - 2.0 * p66 * t01) / (1.0 - 4.0 * p66)
+    # (3.20)
+    w01 = w0_01 - 2.0 * r66 * (t01 - 2.0 * d01)
     d_p[0, 0] = d00
     d_p[1, 1] = d11
     d_p[0, 1] = d01
@@ -261,28 +296,28 @@ def rhs_2d(y, dydt, l0, two_over_g, pr_method, ws):
     w_p[0, 1] = w01
     w_p[1, 0] = -w01
 
-    dmu = mu[0] - mu[1]
-    dpsi[0, 0] = 2.0 * d00
-    dpsi[1, 1] = 2.0 * d11
-    dpsi[0, 1] = d01 * _d_coth_half(dmu) - w01 * dmu
-    dpsi[1, 0] = dpsi[0, 1]
+    dpsi00 = 2.0 * d00
+    dpsi11 = 2.0 * d11
+    dpsi01 = d01 * g_coth - w01 * 2.0 * radius
 
-    l00 = d00
-    l11 = d11
+    # (4.4) in the principal frame, L' = D' + W'.
     l01 = d01 + w01
     l10 = d01 - w01
-    t00 = t_p[0, 0]
-    t11 = t_p[1, 1]
-    t01 = t_p[0, 1]
-    dtau[0, 0] = 2.0 * (l00 * t00 + l01 * t01) + two_over_g * d00
-    dtau[1, 1] = 2.0 * (l10 * t01 + l11 * t11) + two_over_g * d11
-    dtau[0, 1] = l00 * t01 + l01 * t11 + t00 * l10 + t01 * l11 + two_over_g * d01
-    dtau[1, 0] = dtau[0, 1]
+    dtau00 = 2.0 * (d00 * t00 + l01 * t01) + two_over_g * d00
+    dtau11 = 2.0 * (l10 * t01 + d11 * t11) + two_over_g * d11
+    dtau01 = d00 * t01 + l01 * t11 + t00 * l10 + t01 * d11 + two_over_g * d01
 
-    from_frame(q, dpsi, psi, 2)
-    pack_sym2(psi, dydt, 0)
-    from_frame(q, dtau, tau, 2)
-    pack_sym2(tau, dydt, 3)
+    # Back to the lab frame.
+    h = 0.5 * (dpsi00 - dpsi11)
+    m = 0.5 * (dpsi00 + dpsi11)
+    dydt[0] = m + c2 * h - s2 * dpsi01
+    dydt[1] = m - c2 * h + s2 * dpsi01
+    dydt[2] = s2 * h + c2 * dpsi01
+    h = 0.5 * (dtau00 - dtau11)
+    m = 0.5 * (dtau00 + dtau11)
+    dydt[3] = m + c2 * h - s2 * dtau01
+    dydt[4] = m - c2 * h + s2 * dtau01
+    dydt[5] = s2 * h + c2 * dtau01
 
 
 @jit
