@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from softparticles.kernels.linalg import eigh3, from_frame, solve3, to_frame
+from softparticles.kernels.linalg import eigh3, eigh3_fast, from_frame, solve3, to_frame
 
 
 def _random_rotation(rng):
@@ -12,12 +12,13 @@ def _random_rotation(rng):
     return q
 
 
+@pytest.mark.parametrize("solver", [eigh3, eigh3_fast])
 @pytest.mark.parametrize(
     "eigenvalues",
     [(3.0, -1.0, 0.5), (1.0, 1.0, 1.0), (1.0, 1.0 + 1e-12, -2.0), (0.0, 0.0, 0.0), (1e3, 1e-3, 0.0),
-     (-13.8, 6.9, 6.9)],
+     (-13.8, 6.9, 6.9), (2.0, 2.0 - 2e-3, 0.1), (5.0, 1e-3, -1e-3), (0.3, 0.2, 0.1)],
 )
-def test_eigh3_reconstructs_and_is_a_rotation(eigenvalues):
+def test_eigh3_reconstructs_and_is_a_rotation(solver, eigenvalues):
     rng = np.random.default_rng(3)
     for _ in range(20):
         q = _random_rotation(rng)
@@ -25,7 +26,7 @@ def test_eigh3_reconstructs_and_is_a_rotation(eigenvalues):
         work = m.copy()
         w = np.zeros(3)
         v = np.zeros((3, 3))
-        eigh3(work, w, v)
+        solver(work, w, v)
         scale = max(1.0, np.max(np.abs(eigenvalues)))
         np.testing.assert_allclose(v @ np.diag(w) @ v.T, m, atol=1e-14 * scale)
         np.testing.assert_allclose(v.T @ v, np.eye(3), atol=1e-14)

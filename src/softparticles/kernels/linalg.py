@@ -118,3 +118,96 @@ def solve3(m, r, out):
     out[0] = (c00 * r[0] + c10 * r[1] + c20 * r[2]) * inv
     out[1] = (c01 * r[0] + c11 * r[1] + c21 * r[2]) * inv
     out[2] = (c02 * r[0] + c12 * r[1] + c22 * r[2]) * inv
+
+
+# Below this relative eigenvalue gap the closed form's eigenvectors lose digits (error ~ eps / gap):
+# fall back to Jacobi.
+_FAST_MIN_GAP = 1e-3
+
+
+@jit
+def _null_vector(m, lam):
+    """Unit vector (a 3-tuple) spanning the null space of ``m - lam I``, lam a simple eigenvalue."""
+    a00 = m[0, 0] - lam
+    a11 = m[1, 1] - lam
+    a22 = m[2, 2] - lam
+    a01 = m[0, 1]
+    a02 = m[0, 2]
+    a12 = m[1, 2]
+    # Cross products of pairs of rows; the largest is the best conditioned.
+    x0 = a01 * a12 - a02 * a11
+    x1 = a02 * a01 - a00 * a12
+    x2 = a00 * a11 - a01 * a01
+    y0 = a01 * a22 - a02 * a12
+    y1 = a02 * a02 - a00 * a22
+    y2 = a00 * a12 - a01 * a02
+    z0 = a11 * a22 - a12 * a12
+    z1 = a12 * a02 - a01 * a22
+    z2 = a01 * a12 - a11 * a02
+    nx = x0 * x0 + x1 * x1 + x2 * x2
+    ny = y0 * y0 + y1 * y1 + y2 * y2
+    nz = z0 * z0 + z1 * z1 + z2 * z2
+    if nx >= ny and nx >= nz:
+        inv = 1.0 / math.sqrt(nx)
+        return x0 * inv, x1 * inv, x2 * inv
+    if ny >= nz:
+        inv = 1.0 / math.sqrt(ny)
+        return y0 * inv, y1 * inv, y2 * inv
+    inv = 1.0 / math.sqrt(nz)
+    return z0 * inv, z1 * inv, z2 * inv
+
+
+@jit
+def eigh3_fast(m, w, v):
+    """Symmetric 3x3 eigen-decomposition: closed form when the spectrum is well separated.
+
+    Eigenvalues by the trigonometric solution of the characteristic cubic (Smith 1961),
+    eigenvectors by cross products of rows of ``m - lambda I``; when two eigenvalues are closer
+    than ``_FAST_MIN_GAP`` (relative), where those eigenvectors would lose accuracy, it calls
+    :func:`eigh3` (Jacobi). Same outputs as :func:`eigh3` (``m`` may be overwritten).
+    """
+    a00 = m[0, 0]
+    a11 = m[1, 1]
+    a22 = m[2, 2]
+    a01 = m[0, 1]
+    a02 = m[0, 2]
+    a12 = m[1, 2]
+    qm = (a00 + a11 + a22) / 3.0
+    b00 = a00 - qm
+    b11 = a11 - qm
+    b22 = a22 - qm
+    off = a01 * a01 + a02 * a02 + a12 * a12
+    p2 = (b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0
+    scale = max(1.0, abs(qm) + math.sqrt(p2))
+    if p2 <= (_FAST_MIN_GAP * scale) ** 2:
+        eigh3(m, w, v)
+        return
+    p = math.sqrt(p2)
+    det_b = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
+             + a02 * (a01 * a12 - b11 * a02))
+    r = 0.5 * det_b / (p2 * p)
+    r = max(-1.0, min(1.0, r))
+    phi = math.acos(r) / 3.0
+    l1 = qm + 2.0 * p * math.cos(phi)
+    l3 = qm + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    l2 = 3.0 * qm - l1 - l3
+    if min(l1 - l2, l2 - l3) < _FAST_MIN_GAP * scale:
+        eigh3(m, w, v)
+        return
+    e0, e1, e2 = _null_vector(m, l1)
+    v[0, 0], v[1, 0], v[2, 0] = e0, e1, e2
+    f0, f1, f2 = _null_vector(m, l3)
+    # Orthogonalise against the first (both are accurate; this removes rounding).
+    d = e0 * f0 + e1 * f1 + e2 * f2
+    x0 = f0 - d * e0
+    x1 = f1 - d * e1
+    x2 = f2 - d * e2
+    inv = 1.0 / math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+    v[0, 2], v[1, 2], v[2, 2] = x0 * inv, x1 * inv, x2 * inv
+    # Middle axis completes a right-handed frame: e2 = e3 x e1.
+    v[0, 1] = v[1, 2] * v[2, 0] - v[2, 2] * v[1, 0]
+    v[1, 1] = v[2, 2] * v[0, 0] - v[0, 2] * v[2, 0]
+    v[2, 1] = v[0, 2] * v[1, 0] - v[1, 2] * v[0, 0]
+    w[0] = l1
+    w[1] = l2
+    w[2] = l3

@@ -29,11 +29,11 @@ import math
 import numpy as np
 
 from .._jit import jit
-from .linalg import eigh3, from_frame, solve3, to_frame
+from .linalg import eigh3_fast, from_frame, solve3, to_frame
 from .shape_tensors import (
     PAIR_I,
     PAIR_J,
-    shape_coefficients_2d,
+    shape_coefficients_2d_from_ratio,
     shape_coefficients_3d,
     shape_coefficients_quadrature_3d,
 )
@@ -147,7 +147,7 @@ def rhs_3d(y, dydt, l0, two_over_g, pr_method, ws):
     q, mu, d_p, w_p, psi, tau, x, t_p, dpsi, dtau, p, ps, rs, s1, s2, s3 = ws
     unpack_sym3(y, 0, psi)
     unpack_sym3(y, 6, tau)
-    eigh3(psi, mu, q)
+    eigh3_fast(psi, mu, q)
 
     # Squared semi-axes scaled to unit geometric mean: P, R depend on ratios only.
     mean_mu = (mu[0] + mu[1] + mu[2]) / 3.0
@@ -249,13 +249,9 @@ def rhs_2d(y, dydt, l0, two_over_g, pr_method, ws):
     mu[1] = mid - radius
     mu[2] = 0.0
 
-    # (A7) with v = ln(a/b)/2 = radius/2 and x = exp(-2 v): tanh v = (1 - x)/(1 + x),
-    # omega/(1 + omega)^2 = 1/(4 cosh^2 v) = x/(1 + x)^2.
-    x = math.exp(-radius)
-    quarter_sech2 = x / ((1.0 + x) * (1.0 + x))
-    p11 = 0.5 * quarter_sech2
-    p66 = 0.25 * (1.0 - 2.0 * quarter_sech2)
-    r66 = 0.25 * (1.0 - x) / (1.0 + x)
+    # (A7): the axis ratio is b/a = exp((mu1 - mu0)/2) = exp(-radius).
+    x = math.exp(-radius)  # = omega = b/a
+    p11, p66, r66 = shape_coefficients_2d_from_ratio(x)
     # d coth(d/2) with d = mu0 - mu1 = 2 radius.
     if radius < 5e-4:
         d2 = 4.0 * radius * radius

@@ -233,13 +233,21 @@ def shape_coefficients_2d(half_log_ratio):
     p11, p66, r66 : float
         ``P_1111 = P_2222 = -P_1122 = omega / (2 (1 + omega)^2)``,
         ``P_1212 = (1 + omega^2) / (4 (1 + omega)^2)`` and
-        ``R_1212 = (1 - omega) / (4 (1 + omega))``, omega = b/a, written through
-        ``omega / (1 + omega)^2 = 1 / (4 cosh^2 v)`` and ``(1 - omega)/(1 + omega) = tanh v`` so
-        they stay accurate for extreme ratios.
+        ``R_1212 = (1 - omega) / (4 (1 + omega))``, omega = b/a; see
+        :func:`shape_coefficients_2d_from_ratio`.
     """
-    ch = math.cosh(half_log_ratio)
-    q = 1.0 / (4.0 * ch * ch)
-    p11 = 0.5 * q
-    p66 = 0.25 * (1.0 - 2.0 * q)
-    r66 = 0.25 * math.tanh(half_log_ratio)
+    return shape_coefficients_2d_from_ratio(math.exp(-2.0 * half_log_ratio))
+
+
+@jit
+def shape_coefficients_2d_from_ratio(omega):
+    """(A7) from the axis ratio ``omega = b/a`` (any positive value).
+
+    Written as ``omega / (1 + omega)^2 = 1 / (4 cosh^2 v)`` and ``(1 - omega)/(1 + omega) =
+    tanh v`` (v = ln(a/b)/2), which stay accurate for extreme ratios.
+    """
+    quarter_sech2 = omega / ((1.0 + omega) * (1.0 + omega))
+    p11 = 0.5 * quarter_sech2
+    p66 = 0.25 * (1.0 - 2.0 * quarter_sech2)
+    r66 = 0.25 * (1.0 - omega) / (1.0 + omega)
     return p11, p66, r66

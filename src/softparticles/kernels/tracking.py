@@ -25,7 +25,7 @@ import numpy as np
 
 from .._jit import jit
 from .dopri5 import dense_output
-from .linalg import eigh3
+from .linalg import eigh3_fast
 from .model import unpack_sym3
 
 # Two axes whose log squared lengths differ by less than this are treated as equal: the
@@ -263,7 +263,7 @@ def eig_log_shape(dim, y, m, q, mu):
         mu[2] = 0.0
     else:
         unpack_sym3(y, 0, m)
-        eigh3(m, mu, q)
+        eigh3_fast(m, mu, q)
 
 
 @jit
