@@ -8,7 +8,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "shape_tensors", "simulate"]
+__all__ = ["__version__", "load", "run_study", "shape_tensors", "simulate"]
 
 
 def __getattr__(name):
@@ -17,6 +17,10 @@ def __getattr__(name):
         from .api import simulate
 
         return simulate
+    if name in ("run_study", "load"):
+        from . import study
+
+        return getattr(study, name)
     if name == "shape_tensors":
         from .tensors import shape_tensors
 

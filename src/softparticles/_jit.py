@@ -56,7 +56,7 @@ def kernel_source_hash() -> str:
 
 
 def cache_files() -> list[Path]:
-    """numba cache files of this package in its source tree."""
+    """The numba cache files of this package in its source tree."""
     return [p for pattern in ("*.nbi", "*.nbc") for p in PACKAGE_DIR.rglob(pattern)]
 
 

@@ -32,6 +32,21 @@ def finite_float(value, name: str) -> float:
     return out
 
 
+def nonnegative_float(value, name: str) -> float:
+    """A finite number >= 0."""
+    out = finite_float(value, name)
+    if out < 0.0:
+        raise ValueError(f"{name}: must be >= 0, got {out}")
+    return out
+
+
+def boolean(value, name: str) -> bool:
+    """``True`` or ``False`` (numbers and strings refused)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name}: expected true or false, got {value!r}")
+    return bool(value)
+
+
 def positive_int(value, name: str) -> int:
     """An integer >= 1."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):

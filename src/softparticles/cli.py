@@ -1,6 +1,13 @@
-"""Command-line interface: ``softparticles simulate ...`` and ``softparticles cache-clear``.
+"""Command-line interface of ``softparticles``.
 
-Bad arguments exit with status 2 and a message naming the argument, before any compilation.
+* ``simulate``: one particle's trajectory;
+* ``run STUDY.toml``: a parameter study into a Parquet dataset (resumable; Ctrl-C exits 130);
+* ``info DIR``: progress, regimes and spec of a study's output directory;
+* ``plot DIR --x G --y aspect_b``: a phase diagram;
+* ``cache-clear``: delete numba's compiled-kernel cache.
+
+Bad arguments exit with status 2 and a message naming the argument (or the study file's
+field), before any compilation.
 """
 
 from __future__ import annotations
@@ -48,6 +55,37 @@ def build_parser() -> argparse.ArgumentParser:
                      choices=("closed_form", "quadrature"))
     sim.add_argument("--out", type=Path, default=None,
                      help="output file (.parquet or .csv); CSV to stdout if omitted")
+
+    run = sub.add_parser("run", help="run a parameter study into a Parquet dataset (resumes "
+                         "an interrupted run of the same study)")
+    run.add_argument("study", type=Path, metavar="STUDY.toml", help="study file")
+    run.add_argument("--out", type=Path, default=None,
+                     help="output directory (default: study.output of the file)")
+    run.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
+    run.add_argument("--overwrite", action="store_true",
+                     help="replace a study already in the output directory")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    info = sub.add_parser("info", help="summarise a study's output directory")
+    info.add_argument("directory", type=Path, metavar="DIR")
+
+    plot = sub.add_parser("plot", help="draw a phase diagram of a study's results")
+    plot.add_argument("directory", type=Path, metavar="DIR")
+    plot.add_argument("--x", required=True, help="column on the x axis, e.g. G")
+    plot.add_argument("--y", required=True, help="column on the y axis, e.g. aspect_b")
+    plot.add_argument("--color", default="regime",
+                      help="column shown as colour: regime (default), status, mu_int_mean, ...")
+    plot.add_argument("--where", default=None,
+                      help='pandas query selecting the cases, e.g. "theta0_deg == 45"')
+    plot.add_argument("--facet", default=None, help="one panel per value of this column")
+    plot.add_argument("--logx", action=argparse.BooleanOptionalAction, default=None,
+                      help="log x axis (default: if sampled on a log range, or positive "
+                      "values span > 2 decades)")
+    plot.add_argument("--logy", action=argparse.BooleanOptionalAction, default=None,
+                      help="log y axis (default: if sampled on a log range, or positive "
+                      "values span > 2 decades)")
+    plot.add_argument("-o", "--output", type=Path, required=True,
+                      help="image file (.png, .pdf, .svg, ...)")
 
     sub.add_parser("cache-clear", help="delete numba's compiled-kernel cache of this package")
     return parser
@@ -109,6 +147,118 @@ def _cli_message(message: str) -> str:
     return message
 
 
+def _run(args, parser) -> int:
+    from .backends.local import run_local, validate_threads
+    from .study import read_spec, resolve_output, sink
+
+    if not args.study.is_file():
+        parser.error(f"STUDY.toml: no such file: {args.study}")
+    try:
+        spec, spec_text = read_spec(args.study)
+    except ValueError as exc:
+        message = str(exc)
+        parser.error(message if message.startswith(str(args.study)) else
+                     f"{args.study}: {message}")
+    try:
+        out = resolve_output(spec, args.out)
+        threads = validate_threads(args.threads)
+        sink.check_target(out, spec, overwrite=args.overwrite)
+    except ValueError as exc:
+        parser.error(_cli_message(str(exc)))
+    try:
+        run_local(spec, out, spec_text=spec_text, threads=threads, overwrite=args.overwrite,
+                  progress=not args.no_progress)
+    except KeyboardInterrupt:
+        return 130
+    summary = sink.info(out)
+    print(f"{summary['cases_done']:,} cases in {out}: {_counts_text(summary['regimes'])}")
+    if spec["plot"] is not None:
+        from .plots import save_study_plot
+
+        try:
+            print(f"wrote {save_study_plot(out, spec['plot'])}")
+        except ValueError as exc:
+            parser.error(str(exc))
+    return 0
+
+
+def _counts_text(counts: dict) -> str:
+    return ", ".join(f"{label} {count:,}" for label, count in counts.items()) or "none"
+
+
+def _info(args, parser) -> int:
+    from .study import sink
+
+    try:
+        summary = sink.info(args.directory)
+    except ValueError as exc:
+        parser.error(str(exc))
+    done = "complete" if summary["cases_done"] == summary["n_cases"] else "incomplete"
+    versions = summary["versions"]
+    rows = [
+        ("directory", f"{summary['path']} ({summary['size_bytes'] / 1e6:.3g} MB in "
+                      f"{summary['chunks_done']} part files)"),
+        ("progress", f"{summary['cases_done']:,} of {summary['n_cases']:,} cases, "
+                     f"{summary['chunks_done']} of {summary['n_chunks']} chunks of "
+                     f"{summary['chunk_size']}: {done}"),
+        ("regimes", _counts_text(summary["regimes"])),
+        ("status", _counts_text(summary["status"])),
+        *summary["summary"],
+        ("spec hash", summary["spec_hash"]),
+        ("versions", ", ".join(f"{name} {v}" for name, v in versions.items())),
+    ]
+    width = max(len(name) for name, _ in rows) + 2
+    for name, text in rows:
+        print(f"{name:<{width}}{text}")
+    return 0
+
+
+def _plot(args, parser) -> int:
+    try:
+        from matplotlib.figure import Figure
+    except ImportError:
+        print("softparticles plot: needs matplotlib (pip install 'softparticles[plot]')",
+              file=sys.stderr)
+        return 1
+    from .plots import phase_diagram
+    from .study import load
+
+    formats = Figure().canvas.get_supported_filetypes()
+    if args.output.suffix.lower().lstrip(".") not in formats:
+        parser.error(f"--output: unsupported image type {args.output.suffix!r}; use one of "
+                     f"{', '.join('.' + ext for ext in formats)}")
+    try:
+        df = load(args.directory)
+    except ValueError as exc:
+        parser.error(str(exc))
+    if df.empty:
+        parser.error(f"{args.directory}: no finished cases yet")
+    if len(df) < df.attrs["n_cases"]:
+        print(f"note: the study is incomplete ({len(df):,} of {df.attrs['n_cases']:,} cases)",
+              file=sys.stderr)
+    if args.where:
+        try:
+            df = df.query(args.where)
+        except Exception as exc:  # pandas raises SyntaxError, NameError, TypeError, ...
+            parser.error(f"--where: {type(exc).__name__}: {exc}")
+        if df.empty:
+            parser.error(f"--where: no case matches {args.where!r}")
+    try:
+        fig = phase_diagram(df, args.x, args.y, color=args.color, logx=args.logx,
+                            logy=args.logy, facet=args.facet)
+    except ValueError as exc:
+        parser.error(_cli_message(str(exc)))
+    fig.savefig(args.output, dpi=150)
+    if (args.output.resolve().parent == args.directory.resolve()
+            and not args.output.name.startswith(("_", "."))):
+        print(f"note: {args.output.name} is inside the dataset directory, so "
+              f"pandas.read_parquet({str(args.directory)!r}) will try to read it as Parquet "
+              "and fail; name it _*.png or write it elsewhere (softparticles.load is not "
+              "affected)", file=sys.stderr)
+    print(f"wrote {args.output}")
+    return 0
+
+
 def _cache_clear() -> int:
     from ._jit import PACKAGE_DIR, cache_files
 
@@ -123,8 +273,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``softparticles`` command."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command == "simulate":
-        return _simulate(args, parser)
+    commands = {"simulate": _simulate, "run": _run, "info": _info, "plot": _plot}
+    if args.command in commands:
+        return commands[args.command](args, parser)
     return _cache_clear()
 
 

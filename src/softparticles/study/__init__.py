@@ -1,0 +1,65 @@
+"""Parameter studies: a TOML spec in, a Parquet dataset out.
+
+* :mod:`.spec` -- the study file format: parse, validate, defaults, canonical JSON and hash;
+* :mod:`.sampling` -- the cases of chunk k (grid, random, Sobol'), never all cases at once;
+* :mod:`.sink` -- the Parquet schema, atomic part files, manifest, resume/overwrite, reading
+  back (:func:`load`, :func:`info`).
+
+The chunks are run by a backend (:mod:`softparticles.backends`); :func:`run_study` uses the
+local one. Nothing here compiles numba code: only the backend's ``evaluate`` call does.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .sink import info, load
+from .spec import read_spec, resolve_output
+
+__all__ = ["info", "load", "read_spec", "resolve_output", "run_study"]
+
+
+def run_study(spec, out=None, threads=None, overwrite=False, progress=True) -> Path:
+    """Run a parameter study in this process and return its output directory.
+
+    Parameters
+    ----------
+    spec : str, os.PathLike or dict
+        Path of a TOML study file, or the same content as a dict (format: see
+        :mod:`softparticles.study.spec`).
+    out : str or os.PathLike, optional
+        Output directory; ``study.output`` of the spec (relative to the current directory) by
+        default.
+    threads : int, optional
+        numba threads (1 .. ``numba.config.NUMBA_NUM_THREADS``); numba's current setting by
+        default. Results do not depend on it.
+    overwrite : bool
+        Replace a study already in ``out`` (its part files are deleted first). Without it, a
+        directory holding the same study is resumed and one holding another study is refused.
+    progress : bool
+        Show a progress bar (cases done, cases/s, time left) on stderr.
+
+    Returns
+    -------
+    pathlib.Path
+        The absolute output directory; read it with :func:`softparticles.load`. With a
+        ``[plot]`` section, the phase diagram is drawn there too (default ``_phase.png``).
+
+    Raises
+    ------
+    ValueError
+        Before any work, for an invalid spec (the message starts with the dotted field name),
+        bad ``threads``, or an output directory holding another study.
+    KeyboardInterrupt
+        On Ctrl-C, after the finished chunks are safely on disk; rerun to resume.
+    """
+    from ..backends.local import run_local
+
+    spec, spec_text = read_spec(spec)
+    out = run_local(spec, resolve_output(spec, out), spec_text=spec_text, threads=threads,
+                    overwrite=overwrite, progress=progress)
+    if spec["plot"] is not None:
+        from ..plots import save_study_plot
+
+        save_study_plot(out, spec["plot"])
+    return out

@@ -1,0 +1,632 @@
+"""Study files: parse, validate, fill in defaults, canonical JSON and hash.
+
+A parameter study is one TOML file, or the equivalent nested ``dict`` passed to
+:func:`softparticles.run_study`. Run it with ``softparticles run STUDY.toml``.
+
+Study file format
+-----------------
+Seven sections; only ``[study]`` and ``[parameters]`` are required. Unknown sections and keys
+are errors, so a typo is never silently ignored. This example is a valid study of 40 x 30 x 2 x 23
+= 55200 cases (flow axis: shear, 21 mixed, 1 matrix)::
+
+    [study]
+    name = "shear_2d_demo"        # required, any non-empty string
+    dim = 2                       # required: 2 (elliptic cylinder) or 3 (ellipsoid)
+    output = "studies/output/shear_2d_demo"   # relative to the current directory;
+                                              # --out (out=) overrides it
+
+    [parameters]                  # each axis: a number, a list, or a range table
+    G = { log = [1e-2, 10.0], n = 40 }         # required; viscous/elastic stress ratio, > 0
+    aspect_b = { linear = [0.1, 1.0], n = 30 } # initial b/a, > 0 (default 1)
+    aspect_c = 1.0                # initial c/a, > 0 (3-D only; default 1)
+    theta0_deg = [0.0, 45.0]      # initial azimuth of axis a in the x1-x2 plane (default 0)
+    phi0_deg = 0.0                # initial elevation of a towards x3 (3-D only; default 0)
+    psi0_deg = 0.0                # initial roll of b, c about a (3-D only; default 0)
+    flow = ["shear", "mixed"]     # names from softparticles.flows.FLOWS (default "shear")
+    lam = { linear = [-1.0, 1.0], n = 21 }   # flow type of "mixed", in [-1, 1] (mixed only)
+    velocity_gradient = [[[0, 1, 0], [0, 0, 0], [0, 0, 0]]]   # explicit traceless matrices
+
+    [sampling]
+    method = "grid"               # "grid" (default), "random" or "sobol"
+    # n = 4096                    # random/sobol only (required there): number of cases
+    # seed = 1                    # random/sobol only: integer >= 0 (default 0)
+
+    [integration]                 # defaults: softparticles.engine.INTEGRATION_DEFAULTS
+    t_end = 200.0                 # > 0, in units of 1/rate
+    rtol = 1e-6                   # in [1e-14, 1)
+    atol = 1e-9                   # > 0
+    max_steps = 500000            # integer >= 1
+    h_max = inf                   # largest step, > 0 (TOML inf; "inf" in JSON)
+
+    [classification]              # defaults: softparticles.engine.CLASSIFICATION_DEFAULTS
+    transient = 20.0              # >= 0 and < t_end: time skipped before the analysis window
+    periods = 3                   # integer >= 1
+    steady_tol = 1e-6             # > 0
+    steady_hold = 10.0            # >= 0
+    max_aspect = 1e4              # > 1: a_max/a_min beyond which a case is "stretching"
+    min_amplitude = 1e-5          # >= 0
+    early_stop = true             # true or false
+
+    [output]
+    chunk_size = 0                # cases per part file; 0 (default) = automatic
+
+    [plot]                        # optional: a phase diagram drawn when the run finishes
+    x = "G"                       # required: column on the x axis
+    y = "aspect_b"                # required: column on the y axis
+    color = "regime"              # regime (discrete colours) or a numeric column (colour map)
+    where = "theta0_deg == 0"     # optional pandas query selecting the cases drawn
+    facet = "theta0_deg"          # optional: one panel per value of this column
+    file = "_phase.png"           # relative to the output directory (then starting with '_',
+                                  # so pandas.read_parquet(DIR) skips it), or a path elsewhere
+
+Parameter axes
+~~~~~~~~~~~~~~
+* a number: that value for every case;
+* a list of distinct numbers: grid -- one grid line per value; random/sobol -- a uniform
+  choice among the values;
+* a range table ``{ linear = [low, high], n = N }`` or ``{ log = [low, high], n = N }``
+  (``low < high``; ``log`` needs ``low > 0``): grid -- ``N >= 2`` values, linearly spaced
+  (``numpy.linspace``) or log-spaced (``numpy.geomspace``) including both ends; random/sobol --
+  a continuous uniform (``linear``) or log-uniform (``log``) draw in ``[low, high]``, and ``n``
+  must be left out.
+
+In 2-D, ``aspect_c`` may only be absent or 1 and ``phi0_deg``/``psi0_deg`` only absent or 0;
+the case table then has ``aspect_c = NaN`` and ``phi0_deg = psi0_deg = 0``.
+
+Flows
+~~~~~
+``flow`` is one name or a list of distinct names (``shear``, ``planar_extension``,
+``uniaxial_extension``, ``biaxial_extension``, ``mixed``). ``uniaxial_extension`` and
+``biaxial_extension`` have no plane version, so they are errors in 2-D. ``lam`` is required
+when ``flow`` includes ``"mixed"`` and an error otherwise: only the mixed cases take lam
+values; all other cases have ``lam = NaN``. ``velocity_gradient`` is one matrix or a list of
+distinct matrices ``L0[i][j] = du_i/dx_j`` (3x3, or 2x2 in 2-D), each checked by
+:func:`softparticles.flows.check_velocity_gradient`; these cases have ``flow = "matrix"``.
+When ``velocity_gradient`` is given, ``flow`` defaults to no named flow. Every case carries its
+velocity gradient in the columns ``L0_11`` ... ``L0_33``.
+
+The flow axis is one axis whose entries are, in this order: each name of ``flow`` in the order
+given, where ``"mixed"`` stands for one entry per ``lam`` value, then each explicit matrix.
+A grid therefore never repeats a case: a shear case is not multiplied by the lam values.
+For random/sobol, a case first picks one of the names or matrices uniformly, and a mixed case
+then draws its lam.
+
+Sampling and case order
+~~~~~~~~~~~~~~~~~~~~~~~
+``grid`` is the cartesian product of the axes in the fixed order ``G, aspect_b, aspect_c,
+theta0_deg, phi0_deg, psi0_deg, flow axis`` (the 3-D-only axes are left out in 2-D), and
+``case_id`` is the row-major index, so the flow axis varies fastest and ``G`` slowest.
+``random`` and ``sobol`` give ``n`` cases whose values depend only on ``(seed, case_id)``:
+random uniforms come in blocks of 65536 cases from
+``numpy.random.default_rng(numpy.random.SeedSequence([seed, block]))``, Sobol' points from
+``scipy.stats.qmc.Sobol(d, scramble=True, rng=numpy.random.default_rng(seed))``
+fast-forwarded to the first case of the chunk (at most 2**30 cases). Each varied axis (a
+range, or a list of two or more values) uses one coordinate, in the axis order above, then the
+flow choice (if there are several) and lam. No table of all cases is ever built: each chunk's
+cases are generated from the spec and the chunk index. Note that the Sobol' cases sharing one
+value of a list axis (or one flow) are a structured subset of the sequence: plotted alone, they
+lie on wavy lines, although they still cover the ranges evenly. Use ``random`` if that matters.
+
+Output and resuming
+~~~~~~~~~~~~~~~~~~~
+The results go to ``OUT/part-NNNNNN.parquet``, one file per chunk of ``chunk_size`` cases;
+``chunk_size = 0`` means ``clamp(ceil(n_cases / 8) rounded up to a multiple of 64, 64,
+2048)`` in 2-D (256 instead of 2048 in 3-D), a function of the spec only. Rerunning the
+same study resumes. The spec hash covers every field except ``study.output``, so moving the
+output with ``--out`` keeps the hash, while any other change makes it a different study.
+
+Every field is checked before any work starts. Errors are ``ValueError`` whose message starts
+with the dotted field name, e.g. ``parameters.G: must be > 0, got -1.0``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from .. import checks
+from ..engine import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS
+from ..flows import check_velocity_gradient, resolve_flow
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+SECTIONS = ("study", "parameters", "sampling", "integration", "classification", "output",
+            "plot")
+#: Keys of the optional [plot] section and their defaults (None: required).
+PLOT_DEFAULTS = {"x": None, "y": None, "color": "regime", "where": None, "facet": None,
+                 "file": "_phase.png"}
+METHODS = ("grid", "random", "sobol")
+#: Numeric parameter axes in grid order (the flow axis follows them).
+NUMERIC_AXES = {
+    2: ("G", "aspect_b", "theta0_deg"),
+    3: ("G", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg", "psi0_deg"),
+}
+PARAMETER_KEYS = ("G", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg", "psi0_deg", "flow",
+                  "lam", "velocity_gradient")
+AXIS_DEFAULTS = {"aspect_b": 1.0, "aspect_c": 1.0, "theta0_deg": 0.0, "phi0_deg": 0.0,
+                 "psi0_deg": 0.0}
+#: What a 2-D study lacks, for the error message when a 3-D-only axis is set.
+_NOT_IN_2D = {"aspect_c": "c axis (set it to 1 or remove it)",
+              "phi0_deg": "out-of-plane angle (set it to 0 or remove it)",
+              "psi0_deg": "roll angle (set it to 0 or remove it)"}
+SOBOL_MAX_CASES = 2**30
+HASH_LENGTH = 16
+
+
+# --- value rules: (value, dotted field name) -> validated value --------------------------------
+
+def _real(value, name: str) -> float:
+    """A real number from TOML or a dict (strings, bools and None refused)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
+    return float(value)
+
+
+def _positive(value, name: str) -> float:
+    return checks.positive_float(_real(value, name), name)
+
+
+def _nonnegative(value, name: str) -> float:
+    return checks.nonnegative_float(_real(value, name), name)
+
+
+def _finite(value, name: str) -> float:
+    return checks.finite_float(_real(value, name), name)
+
+
+def _rtol(value, name: str) -> float:
+    out = _positive(value, name)
+    if not 1e-14 <= out < 1.0:
+        raise ValueError(f"{name}: must lie in [1e-14, 1), got {out}")
+    return out
+
+
+def _h_max(value, name: str) -> float:
+    out = math.inf if value == "inf" else _real(value, name)
+    if not out > 0.0:
+        raise ValueError(f"{name}: must be > 0 (inf for no limit), got {out}")
+    return out
+
+
+def _max_aspect(value, name: str) -> float:
+    out = _positive(value, name)
+    if not out > 1.0:
+        raise ValueError(f"{name}: must be > 1, got {out}")
+    return out
+
+
+def _lam(value, name: str) -> float:
+    out = _finite(value, name)
+    try:
+        resolve_flow("mixed", out, None, 3)  # the flows module owns the range of lam
+    except ValueError as exc:
+        raise _renamed(exc, name) from None
+    return out
+
+
+AXIS_RULES = {"G": _positive, "aspect_b": _positive, "aspect_c": _positive,
+              "theta0_deg": _finite, "phi0_deg": _finite, "psi0_deg": _finite, "lam": _lam}
+INTEGRATION_RULES = {"t_end": _positive, "rtol": _rtol, "atol": _positive,
+                     "max_steps": checks.positive_int, "h_max": _h_max}
+CLASSIFICATION_RULES = {"transient": _nonnegative, "periods": checks.positive_int,
+                        "steady_tol": _positive, "steady_hold": _nonnegative,
+                        "max_aspect": _max_aspect, "min_amplitude": _nonnegative,
+                        "early_stop": checks.boolean}
+
+
+def _renamed(exc: ValueError, field: str) -> ValueError:
+    """Re-address a ``'name: text'`` message of the flows/checks modules to a spec field."""
+    _, sep, text = str(exc).partition(": ")
+    return ValueError(f"{field}: {text if sep else exc}")
+
+
+def _check_keys(table: Mapping, allowed, prefix: str) -> None:
+    for key in table:
+        if key in allowed:
+            continue
+        field = f"{prefix}.{key}" if prefix else str(key)
+        close = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.5)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        kind = "key" if prefix else "section"
+        raise ValueError(f"{field}: unknown {kind}{hint}; expected one of {', '.join(allowed)}")
+
+
+# --- sections -------------------------------------------------------------------------------
+
+def _study(raw) -> dict:
+    if raw is None:
+        raise ValueError("study: missing section; it needs name and dim")
+    _check_keys(raw, ("name", "dim", "output"), "study")
+    name = raw.get("name")
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"study.name: expected a non-empty string, got {name!r}")
+    if "dim" not in raw:
+        raise ValueError("study.dim: required (2 or 3)")
+    dim = raw["dim"]
+    if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim not in (2, 3):
+        raise ValueError(f"study.dim: must be 2 or 3, got {dim!r}")
+    output = raw.get("output")
+    if output is not None and (not isinstance(output, (str, os.PathLike)) or not str(output)):
+        raise ValueError(f"study.output: expected a directory path, got {output!r}")
+    return {"name": name, "dim": int(dim), "output": None if output is None else str(output)}
+
+
+def _sampling(raw: Mapping) -> dict:
+    _check_keys(raw, ("method", "n", "seed"), "sampling")
+    method = raw.get("method", "grid")
+    if not isinstance(method, str) or method not in METHODS:
+        raise ValueError(f"sampling.method: unknown method {method!r}; expected one of "
+                         f"{', '.join(METHODS)}")
+    if method == "grid":
+        for key in ("n", "seed"):
+            if key in raw:
+                raise ValueError(f"sampling.{key}: not used by method 'grid' (a grid's size is "
+                                 "the product of its axes); remove it")
+        return {"method": method}
+    if "n" not in raw:
+        raise ValueError(f"sampling.n: required for method {method!r} (number of cases)")
+    n = checks.positive_int(raw["n"], "sampling.n")
+    if method == "sobol" and n > SOBOL_MAX_CASES:
+        raise ValueError(f"sampling.n: a Sobol' sequence has at most 2**30 points, got {n}")
+    seed = raw.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"sampling.seed: expected an integer >= 0, got {seed!r}")
+    return {"method": method, "n": n, "seed": int(seed)}
+
+
+def _axis(raw, field: str, method: str, rule):
+    """Canonical axis: a list of distinct values, or a range table ``{kind: [lo, hi], n}``."""
+    if isinstance(raw, Mapping):
+        return _range(raw, field, method, rule)
+    values = list(raw) if isinstance(raw, (list, tuple)) else [raw]
+    if not values:
+        raise ValueError(f"{field}: empty list")
+    values = [rule(value, field) for value in values]
+    repeated = sorted({v for v in values if values.count(v) > 1})
+    if repeated:
+        raise ValueError(f"{field}: repeated value(s) {repeated}; values must be distinct")
+    return values
+
+
+def _range(raw: Mapping, field: str, method: str, rule) -> dict:
+    _check_keys(raw, ("linear", "log", "n"), field)
+    kinds = [kind for kind in ("linear", "log") if kind in raw]
+    if len(kinds) != 1:
+        raise ValueError(f"{field}: a range table needs exactly one of 'linear' or 'log'")
+    kind = kinds[0]
+    bounds = raw[kind]
+    if not isinstance(bounds, (list, tuple)) or len(bounds) != 2:
+        raise ValueError(f"{field}.{kind}: expected [low, high], got {bounds!r}")
+    low, high = (rule(bound, f"{field}.{kind}") for bound in bounds)
+    if not low < high:
+        raise ValueError(f"{field}.{kind}: expected low < high, got [{low}, {high}]")
+    if kind == "log" and low <= 0.0:
+        raise ValueError(f"{field}.log: log spacing needs bounds > 0, got [{low}, {high}]")
+    out = {kind: [low, high]}
+    if method == "grid":
+        if "n" not in raw:
+            raise ValueError(f"{field}.n: required by the grid method (number of values)")
+        n = raw["n"]
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+            raise ValueError(f"{field}.n: expected an integer >= 2 (use a number for a single "
+                             f"value), got {n!r}")
+        out["n"] = int(n)
+    elif "n" in raw:
+        raise ValueError(f"{field}.n: not used by sampling.method = {method!r}, which draws "
+                         "continuously in the range; remove it")
+    return out
+
+
+def _matrices(raw, dim: int) -> list:
+    field = "parameters.velocity_gradient"
+    try:
+        arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{field}: expected a matrix or a list of matrices of numbers") from None
+    if arr.ndim == 2:
+        arr = arr[np.newaxis]
+    if arr.ndim != 3 or len(arr) == 0:
+        raise ValueError(f"{field}: expected a matrix or a list of matrices, got shape "
+                         f"{arr.shape}")
+    matrices = [check_velocity_gradient(m, dim, name=f"{field}[{i}]").tolist()
+                for i, m in enumerate(arr)]
+    for i, m in enumerate(matrices):
+        if m in matrices[:i]:
+            raise ValueError(f"{field}[{i}]: repeats an earlier matrix; matrices must be distinct")
+    return matrices
+
+
+def _flow_axis(raw: Mapping, dim: int, method: str) -> dict:
+    field = "parameters.flow"
+    matrices = _matrices(raw["velocity_gradient"], dim) if "velocity_gradient" in raw else []
+    names = raw.get("flow", [] if matrices else ["shear"])
+    names = [names] if isinstance(names, str) else names
+    if not isinstance(names, (list, tuple)) or not all(isinstance(n, str) for n in names):
+        raise ValueError(f"{field}: expected a flow name or a list of names, got {names!r}")
+    if not names and not matrices:
+        raise ValueError(f"{field}: no flow; give flow names or parameters.velocity_gradient")
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise ValueError(f"{field}: {name!r} is repeated; names must be distinct")
+        try:
+            resolve_flow(name, 0.0 if name == "mixed" else None, None, dim)
+        except ValueError as exc:
+            raise _renamed(exc, field) from None
+    out = {"flow": list(names)}
+    if "mixed" in names:
+        if "lam" not in raw:
+            raise ValueError("parameters.lam: required by flow 'mixed' (values in [-1, 1])")
+        out["lam"] = _axis(raw["lam"], "parameters.lam", method, _lam)
+    elif "lam" in raw:
+        raise ValueError(f"parameters.lam: only used by flow 'mixed', not in {field} = {names}")
+    if matrices:
+        out["velocity_gradient"] = matrices
+    return out
+
+
+def _parameters(raw, dim: int, method: str) -> dict:
+    if raw is None:
+        raise ValueError("parameters: missing section; parameters.G is required")
+    _check_keys(raw, PARAMETER_KEYS, "parameters")
+    if "G" not in raw:
+        raise ValueError("parameters.G: required (viscous/elastic stress ratio, > 0)")
+    out = {name: _axis(raw.get(name, AXIS_DEFAULTS.get(name)), f"parameters.{name}", method,
+                       AXIS_RULES[name])
+           for name in NUMERIC_AXES[dim]}
+    if dim == 2:
+        for name, missing in _NOT_IN_2D.items():
+            field = f"parameters.{name}"
+            if name in raw and _axis(raw[name], field, method, AXIS_RULES[name]) != [
+                    AXIS_DEFAULTS[name]]:
+                raise ValueError(f"{field}: a 2-D study has no {missing}")
+    out.update(_flow_axis(raw, dim, method))
+    return out
+
+
+def _settings(raw: Mapping, section: str, defaults: Mapping, rules: Mapping) -> dict:
+    _check_keys(raw, tuple(defaults), section)
+    return {key: rules[key](raw.get(key, default), f"{section}.{key}")
+            for key, default in defaults.items()}
+
+
+def _plot(raw) -> dict | None:
+    """The optional [plot] section: a phase diagram drawn after the run."""
+    if raw is None:
+        return None
+    from ..engine import CASE_COLUMNS, SUMMARY_COLUMNS
+
+    _check_keys(raw, tuple(PLOT_DEFAULTS), "plot")
+    columns = [c[0] for c in (*CASE_COLUMNS, *SUMMARY_COLUMNS)]
+    out = {}
+    for key, default in PLOT_DEFAULTS.items():
+        value = raw.get(key, default)
+        if value is None:
+            if default is None and key in ("x", "y"):
+                raise ValueError(f"plot.{key}: required (a column name, e.g. 'G')")
+            out[key] = None
+            continue
+        if not isinstance(value, str) or not value:
+            raise ValueError(f"plot.{key}: expected a non-empty string, got {value!r}")
+        if key in ("x", "y", "color", "facet") and value not in columns:
+            hint = difflib.get_close_matches(value, columns, n=1)
+            raise ValueError(f"plot.{key}: unknown column {value!r}"
+                             + (f"; did you mean {hint[0]!r}?" if hint else ""))
+        out[key] = value
+    file = Path(out["file"])
+    if not file.is_absolute() and len(file.parts) == 1 and not file.name.startswith(("_", ".")):
+        raise ValueError(f"plot.file: {out['file']!r} would sit among the part files, where "
+                         "pandas.read_parquet(DIR) would try to read it; start the name with "
+                         "'_' (e.g. '_phase.png') or give a path outside the directory")
+    if file.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise ValueError(f"plot.file: expected a .png, .pdf or .svg file, got {out['file']!r}")
+    return out
+
+
+def _output(raw: Mapping) -> dict:
+    _check_keys(raw, ("chunk_size",), "output")
+    size = raw.get("chunk_size", 0)
+    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 0:
+        raise ValueError(f"output.chunk_size: expected an integer >= 0 (0 = automatic), "
+                         f"got {size!r}")
+    return {"chunk_size": int(size)}
+
+
+# --- public functions -----------------------------------------------------------------------
+
+def validate(raw: Mapping) -> dict:
+    """Check every field of a raw study spec and fill in the defaults.
+
+    Parameters
+    ----------
+    raw : Mapping
+        Sections as parsed from TOML (see the module docstring).
+
+    Returns
+    -------
+    dict
+        The canonical spec: all seven sections (``plot`` None when absent), every setting
+        present, numbers as float (or int for counts), a number axis as a one-element list,
+        3-D-only axes left out in 2-D, and ``study.output`` None when not given.
+
+    Raises
+    ------
+    ValueError
+        With a message starting with the dotted name of the offending field.
+    """
+    if not isinstance(raw, Mapping):
+        raise ValueError(f"spec: expected a table of sections, got {type(raw).__name__}")
+    _check_keys(raw, SECTIONS, "")
+    for name, section in raw.items():
+        if not isinstance(section, Mapping):
+            raise ValueError(f"{name}: expected a table [{name}], got {section!r}")
+    study = _study(raw.get("study"))
+    sampling = _sampling(raw.get("sampling", {}))
+    parameters = _parameters(raw.get("parameters"), study["dim"], sampling["method"])
+    integration = _settings(raw.get("integration", {}), "integration", INTEGRATION_DEFAULTS,
+                            INTEGRATION_RULES)
+    classification = _settings(raw.get("classification", {}), "classification",
+                               CLASSIFICATION_DEFAULTS, CLASSIFICATION_RULES)
+    if classification["transient"] >= integration["t_end"]:
+        raise ValueError(f"classification.transient: must be < integration.t_end "
+                         f"({integration['t_end']}), got {classification['transient']}")
+    return {"study": study, "parameters": parameters, "sampling": sampling,
+            "integration": integration, "classification": classification,
+            "output": _output(raw.get("output", {})), "plot": _plot(raw.get("plot"))}
+
+
+def read_spec(source) -> tuple[dict, str]:
+    """Validated spec and its TOML text, from a study file path or a dict.
+
+    Parameters
+    ----------
+    source : str, os.PathLike or Mapping
+        Path of a TOML study file, or the spec as a dict.
+
+    Returns
+    -------
+    spec : dict
+        See :func:`validate`.
+    text : str
+        The file's text as written, or for a dict the TOML rendering of the validated spec
+        (:func:`to_toml`); stored as ``_spec.toml`` next to the results.
+    """
+    if isinstance(source, Mapping):
+        spec = validate(source)
+        return spec, to_toml(spec)
+    if not isinstance(source, (str, os.PathLike)):
+        raise TypeError(f"spec: expected a path or a dict, got {type(source).__name__}")
+    path = Path(source)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: invalid TOML: {exc}") from None
+    return validate(raw), text
+
+
+def resolve_output(spec: dict, out=None) -> Path:
+    """The output directory: ``out`` if given, else ``study.output`` (relative to the cwd)."""
+    if out is not None:
+        return Path(out).absolute()
+    if spec["study"]["output"] is None:
+        raise ValueError("study.output: no output directory; set study.output in the spec or "
+                         "pass out= (on the command line: --out DIR)")
+    return Path(spec["study"]["output"]).absolute()
+
+
+def canonical(spec: dict) -> dict:
+    """The part of a validated spec that determines the dataset.
+
+    All but ``study.output`` and the ``[plot]`` section, which do not change the results.
+    """
+    out = {section: dict(table) for section, table in spec.items() if section != "plot"}
+    del out["study"]["output"]
+    return out
+
+
+def canonical_json(spec: dict) -> str:
+    """Canonical JSON of a validated spec: sorted keys, no spaces, ``inf`` as ``"inf"``."""
+    return json.dumps(_json_safe(canonical(spec)), sort_keys=True, separators=(",", ":"),
+                      allow_nan=False)
+
+
+def spec_hash(spec: dict) -> str:
+    """First 16 hex digits of the SHA-256 of :func:`canonical_json`."""
+    return hashlib.sha256(canonical_json(spec).encode()).hexdigest()[:HASH_LENGTH]
+
+
+def spec_from_json(text: str) -> dict:
+    """Validated spec from its canonical JSON (as stored in the Parquet metadata)."""
+    return validate(json.loads(text))
+
+
+def _json_safe(obj):
+    if isinstance(obj, dict):
+        return {key: _json_safe(value) for key, value in obj.items()}
+    if isinstance(obj, list):
+        return [_json_safe(value) for value in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return "inf" if obj > 0 else str(obj)
+    return obj
+
+
+def to_toml(spec: dict) -> str:
+    """Render a validated spec as a study file that :func:`read_spec` reads back."""
+    lines = []
+    for section in SECTIONS:
+        if spec.get(section) is None:
+            continue
+        lines.append(f"[{section}]")
+        lines += [f"{key} = {_toml_value(value)}" for key, value in spec[section].items()
+                  if value is not None]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, str):
+        return json.dumps(value)  # JSON string escapes are valid TOML basic strings
+    if isinstance(value, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
+    return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+
+
+def describe(spec: dict) -> list[tuple[str, str]]:
+    """Human-readable ``(field, summary)`` lines of a validated spec, for ``info`` and logs."""
+    study, sampling, params = spec["study"], spec["sampling"], spec["parameters"]
+    method = sampling["method"]
+    if method == "grid":
+        how = "grid (cartesian product)"
+    else:
+        how = f"{method}, {sampling['n']:,} cases, seed {sampling['seed']}"
+    lines = [("study", f"{study['name']} ({study['dim']}-D)"), ("sampling", how)]
+    for name in (*NUMERIC_AXES[study["dim"]], "lam"):
+        if name in params:
+            lines.append((name, _describe_axis(params[name], method)))
+    flows = list(params["flow"])
+    if "velocity_gradient" in params:
+        flows.append(f"{len(params['velocity_gradient'])} explicit matrix(es)")
+    lines.append(("flow", ", ".join(flows)))
+    for section in ("integration", "classification"):
+        lines.append((section, ", ".join(f"{k}={_short(v)}" for k, v in spec[section].items())))
+    size = spec["output"]["chunk_size"]
+    lines.append(("chunk_size", str(size) if size else "automatic"))
+    return lines
+
+
+def _describe_axis(axis, method: str) -> str:
+    if isinstance(axis, dict):
+        kind = "log" if "log" in axis else "linear"
+        low, high = axis[kind]
+        if method == "grid":
+            spacing = "log-spaced" if kind == "log" else "linearly spaced"
+            return f"{axis['n']} {spacing} values in [{low:g}, {high:g}]"
+        return f"{'log-uniform' if kind == 'log' else 'uniform'} in [{low:g}, {high:g}]"
+    shown = ", ".join(f"{v:g}" for v in axis[:6]) + (", ..." if len(axis) > 6 else "")
+    if len(axis) == 1:
+        return shown
+    return f"{len(axis)} values: {shown}" if method == "grid" else f"one of {shown}"
+
+
+def _short(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value).lower()
