@@ -123,3 +123,18 @@ def test_long_3d_cylinder_approaches_the_2d_model():
     three = simulate(0.3, dim=3, axes=(1.5, 0.8, 1500.0), t_end=10.0, n_out=11, rtol=1e-10)
     np.testing.assert_allclose(three.omega1, two.omega1, atol=1e-4)
     np.testing.assert_allclose(three.theta, two.theta, atol=1e-4)
+
+
+def test_initial_stress_at_the_steady_state_stays_there():
+    # Start from the closed-form steady state (5.1)-(5.2) of a 2-D circle: the current shape is
+    # the ellipse, the reference (stress-free) shape the unit circle, so tau0 is the steady stress.
+    G = 0.2
+    ref = naive.steady_2d_shear(G)
+    omega, theta = ref["omega"], ref["theta"]
+    rot = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    tau0 = rot @ np.diag([ref["tau11_principal"], ref["tau22_principal"]]) @ rot.T
+    df = simulate(G, dim=2, axes=(omega**-0.5, omega**0.5), orientation=theta, tau0=tau0,
+                  t_end=30.0, n_out=4, rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(df.omega1, omega, atol=1e-9)
+    np.testing.assert_allclose(df.theta, theta, atol=1e-9)
+    np.testing.assert_allclose(df.mu_int, ref["mu_int"], atol=1e-8)

@@ -83,7 +83,8 @@ def simulate(
     lam : float, optional
         Flow-type parameter of ``"mixed"``: ``L0 = [[0, 1, 0], [lam, 0, 0], [0, 0, 0]]``.
     axes : sequence of float, optional
-        Initial, stress-free semi-axes (a, b[, c]); a sphere (circle) by default.
+        Initial semi-axes (a, b[, c]); a sphere (circle) by default. The initial shape is
+        stress-free unless ``tau0`` is given.
     orientation : array_like, optional
         Initial directions of axes a, b, c as the columns of a rotation matrix, or angles
         ``(theta, phi, psi)`` in radians with ``R = Rz(theta) Ry(-phi) Rx(psi)`` (``theta`` only
@@ -99,7 +100,9 @@ def simulate(
     dim : int
         3 for an ellipsoid, 2 for an elliptic cylinder in the x1-x2 plane.
     tau0 : array_like, optional
-        Initial extra stress (lab frame); ``I + G tau0`` must be positive definite.
+        Initial extra stress (lab frame); ``I + G tau0`` must be positive definite. It is the
+        neo-Hookean stress of the initial shape relative to the (then different) stress-free
+        reference shape.
     h_max : float
         Largest step.
     max_steps : int
