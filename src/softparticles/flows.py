@@ -6,9 +6,9 @@ direction and x3 the vorticity direction of simple shear.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+
+from .checks import finite_float
 
 FLOWS = ("shear", "planar_extension", "uniaxial_extension", "biaxial_extension", "mixed")
 
@@ -38,7 +38,7 @@ def named_velocity_gradient(flow: str, lam: float | None = None) -> np.ndarray:
     if flow == "mixed":
         if lam is None:
             raise ValueError("lam: the 'mixed' flow needs lam in [-1, 1]")
-        lam = _finite_float(lam, "lam")
+        lam = finite_float(lam, "lam")
         if not -1.0 <= lam <= 1.0:
             raise ValueError(f"lam: must lie in [-1, 1], got {lam}")
         return np.array([[0.0, 1.0, 0.0], [lam, 0.0, 0.0], [0.0, 0.0, 0.0]])
@@ -99,13 +99,3 @@ def resolve_flow(flow, lam, velocity_gradient, dim: int) -> np.ndarray:
         raise ValueError(
             f"flow: {flow!r} has no plane (2-D) version; use dim=3 or a plane flow"
         ) from None
-
-
-def _finite_float(value, name: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise ValueError(f"{name}: must be finite, got {out}")
-    return out

@@ -32,26 +32,21 @@ from .classify import (
     classify,
 )
 from .dopri5 import (
-    ERR_OLD_FLOOR,
     STATUS_MAX_STEPS,
     STATUS_NON_FINITE,
     STATUS_STEP_UNDERFLOW,
     STATUS_SUCCESS,
+    STEP_ACCEPTED,
+    STEP_REJECTED,
     all_finite,
-    dopri5_step,
+    attempt_step,
     initial_step,
-    next_step_size,
-    retry_step_size,
+    new_controller,
 )
 from .events import locate_theta_level, locate_theta_maximum, theta_rate_from_eig
 from .linalg import from_frame, to_frame
 from .model import new_workspace, rhs, unpack_sym2, unpack_sym3
-from .tracking import (
-    follow_labels,
-    match_frame,
-    new_tracking_workspace,
-    update_established,
-)
+from .tracking import follow_labels, new_tracking_workspace, start_labels
 
 FLOAT_FIELDS = (
     "t_stop", "settling_time", "period", "half_period", "theta_mean", "theta_amp",
@@ -185,15 +180,20 @@ def _residual(y, f):
 
 
 @jit
-def _record_event(kind, t_ev, cum_ev, theta_ev, count, ev_t, ev_cum, ev_theta, ev_lnasp,
-                  ev_min, ev_max, run_min, run_max, lnasp_ev):
-    """Store an event in its ring buffer with the range of the signals since the last one."""
+def _record_event(kind, t_ev, s, h, cum, sig_prev, sig, theta_ev, count, ev_t, ev_cum, ev_theta,
+                  ev_lnasp, ev_min, ev_max, run_min, run_max):
+    """Store an event in its ring buffer with the range of the signals since the last one.
+
+    The event lies at fraction ``s`` of the current step of size ``h``: the running integrals
+    and ln(aspect) there come from linear interpolation of the signals between the step's ends
+    ``sig_prev`` and ``sig`` (trapezoid rule on the partial step).
+    """
     slot = count % EVENT_CAPACITY
     ev_t[kind, slot] = t_ev
     ev_theta[kind, slot] = theta_ev
-    ev_lnasp[kind, slot] = lnasp_ev
+    ev_lnasp[kind, slot] = sig_prev[S_LNASP] + s * (sig[S_LNASP] - sig_prev[S_LNASP])
     for j in range(N_SIG):
-        ev_cum[kind, slot, j] = cum_ev[j]
+        ev_cum[kind, slot, j] = cum[j] + s * h * (sig_prev[j] + 0.5 * s * (sig[j] - sig_prev[j]))
     for j in range(N_RANGE):
         lo = run_min[kind, j]
         hi = run_max[kind, j]
@@ -280,7 +280,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     sig = np.empty(N_SIG)
     sig_prev = np.empty(N_SIG)
     cum = np.zeros(N_SIG)
-    cum_ev = np.empty(N_SIG)
+    window_mean = np.empty(N_SIG)
     ev_t = np.empty((2, EVENT_CAPACITY))
     ev_theta = np.empty((2, EVENT_CAPACITY))
     ev_lnasp = np.empty((2, EVENT_CAPACITY))
@@ -296,14 +296,8 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
 
     initial_case_state(dim, aspect_b, aspect_c, theta0, phi0, psi0, y, e, mu_lab)
     rhs(dim, y, k[0], l0, two_over_g, 0, ws)
-    n_rhs = 1
     established = np.zeros(3, dtype=np.int64)
-    update_established(dim, mu_lab, established)
-    match_frame(dim, e, mu_lab, established, ws[0], ws[1], e_tmp, mu_tmp)
-    e[:, :] = e_tmp
-    mu_lab[:] = mu_tmp
-    update_established(dim, mu_lab, established)
-    theta[0] = math.atan2(e[1, 0], e[0, 0])
+    theta[0] = start_labels(dim, e, mu_lab, established, ws[0], ws[1], e_tmp, mu_tmp)
     _signals(dim, ws, y, e, mu_lab, theta[0], d0_12, sig_prev, tau, xi)
     _, rate_prev = theta_rate_from_eig(dim, ws[0], ws[1], k[0], e, theta[0], m3)
     lnasp_max = sig_prev[S_LNASP]
@@ -315,15 +309,12 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
         run_max[2, j] = sig_prev[j]
     final_window_open = False
 
+    control, counts = new_controller()
+    counts[2] = 1  # f(y0)
     h = initial_step(dim, l0, two_over_g, 0, ws, y, k[0], t_end, rtol, atol, y_tmp, f_tmp)
-    n_rhs += 1
+    counts[2] += 1
     t = 0.0
-    err_old = ERR_OLD_FLOOR
-    rejected_last = False
-    non_finite_last = False
     status = STATUS_SUCCESS
-    n_acc = 0
-    n_rej = 0
     n_half = 0
     half_dir = 0
     n_osc = 0
@@ -334,28 +325,18 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     regime_early = -1
 
     while t < t_end:
-        if n_acc + n_rej >= max_steps:
+        if counts[0] + counts[1] >= max_steps:
             status = STATUS_MAX_STEPS
             break
-        h = min(h, h_max)
-        last = False
-        if t + h >= t_end - 64.0 * _EPS * max(abs(t_end), 1.0):
-            h = t_end - t
-            last = True
-        if not h > 16.0 * _EPS * max(abs(t), 1.0):
-            status = STATUS_NON_FINITE if non_finite_last else STATUS_STEP_UNDERFLOW
-            break
-        err = dopri5_step(dim, l0, two_over_g, 0, ws, y, h, k, y_new, y_tmp, rtol, atol)
-        n_rhs += 6
-        finite = all_finite(y_new)
-        if not finite or not err <= 1.0:
-            n_rej += 1
-            rejected_last = True
-            non_finite_last = not finite
-            h = retry_step_size(h, err)
+        code, h, h_next, last = attempt_step(dim, l0, two_over_g, 0, ws, y, k, y_new, y_tmp, t,
+                                             t_end, h, h_max, 0.0, rtol, atol, control, counts)
+        if code == STEP_REJECTED:
+            h = h_next
             continue
+        if code != STEP_ACCEPTED:
+            status = code
+            break
         t_new = t_end if last else t + h
-        n_acc += 1
 
         # Labels and theta at the end of the step.
         q_save[:, :] = ws[0]
@@ -380,24 +361,16 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
                 if direction != half_dir:
                     n_half = 0
                     half_dir = direction
-                for j in range(N_SIG):
-                    cum_ev[j] = cum[j] + s_ev * h * (sig_prev[j] + 0.5 * s_ev * (sig[j]
-                                                                                - sig_prev[j]))
-                _record_event(HALF, t_ev, cum_ev, level, n_half, ev_t, ev_cum, ev_theta,
-                              ev_lnasp, ev_min, ev_max, run_min, run_max,
-                              sig_prev[S_LNASP] + s_ev * (sig[S_LNASP] - sig_prev[S_LNASP]))
+                _record_event(HALF, t_ev, s_ev, h, cum, sig_prev, sig, level, n_half, ev_t,
+                              ev_cum, ev_theta, ev_lnasp, ev_min, ev_max, run_min, run_max)
                 n_half += 1
         if rate_prev > 0.0 and rate <= 0.0:
             s_ev, th_ev = locate_theta_maximum(dim, h, y, k, e_start, theta_start, rate_prev,
                                                rate, y_tmp, yd_tmp, m3, q3, v3)
             t_ev = t + s_ev * h
             if t_ev >= transient:
-                for j in range(N_SIG):
-                    cum_ev[j] = cum[j] + s_ev * h * (sig_prev[j] + 0.5 * s_ev * (sig[j]
-                                                                                - sig_prev[j]))
-                _record_event(OSC, t_ev, cum_ev, th_ev, n_osc, ev_t, ev_cum, ev_theta, ev_lnasp,
-                              ev_min, ev_max, run_min, run_max,
-                              sig_prev[S_LNASP] + s_ev * (sig[S_LNASP] - sig_prev[S_LNASP]))
+                _record_event(OSC, t_ev, s_ev, h, cum, sig_prev, sig, th_ev, n_osc, ev_t,
+                              ev_cum, ev_theta, ev_lnasp, ev_min, ev_max, run_min, run_max)
                 n_osc += 1
 
         # Running integrals and ranges.
@@ -448,10 +421,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
         t = t_new
         sig_prev[:] = sig
         rate_prev = rate
-        h = next_step_size(h, err, err_old, rejected_last)
-        err_old = max(err, ERR_OLD_FLOOR)
-        rejected_last = False
-        non_finite_last = False
+        h = h_next
 
         # Stop as soon as the regime is settled.
         if sig[S_LNASP] > max_ln_aspect:
@@ -492,7 +462,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
         kind = OSC
         n_int = min(periods, n_osc - 1)
     for j in range(N_SIG):
-        cum_ev[j] = cum[j]
+        window_mean[j] = cum[j]
     if kind >= 0:
         count = n_half if kind == HALF else n_osc
         i_last = (count - 1) % EVENT_CAPACITY
@@ -501,7 +471,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
         w_end = ev_t[kind, i_last]
         span = w_end - w_start
         for j in range(N_SIG):
-            cum_ev[j] = (ev_cum[kind, i_last, j] - ev_cum[kind, i_first, j]) / span
+            window_mean[j] = (ev_cum[kind, i_last, j] - ev_cum[kind, i_first, j]) / span
         theta_rate = (ev_theta[kind, i_last] - ev_theta[kind, i_first]) / span
         lnasp_rate = (ev_lnasp[kind, i_last] - ev_lnasp[kind, i_first]) / span
         for j in range(N_RANGE):
@@ -521,7 +491,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
         w_start = cp_t[cp] if (steady_held or final_window_open) else 0.0
         span = t - w_start
         for j in range(N_SIG):
-            cum_ev[j] = (cum[j] - cp_cum[cp, j]) / span if span > 0.0 else sig_prev[j]
+            window_mean[j] = (cum[j] - cp_cum[cp, j]) / span if span > 0.0 else sig_prev[j]
         theta_rate = (sig_prev[S_THETA] - cp_theta[cp]) / span if span > 0.0 else 0.0
         lnasp_rate = (sig_prev[S_LNASP] - cp_lnasp[cp]) / span if span > 0.0 else 0.0
         for j in range(N_RANGE):
@@ -539,13 +509,13 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     fout[F_T_STOP] = t
     fout[F_WINDOW_START] = w_start
     for j in range(N_RANGE):
-        fout[F_THETA_MEAN + 2 * j] = cum_ev[j]
+        fout[F_THETA_MEAN + 2 * j] = window_mean[j]
         fout[F_THETA_MEAN + 2 * j + 1] = 0.5 * (run_max[0, j] - run_min[0, j])
     if dim == 2:
         fout[F_THETA_MEAN + 4] = math.nan
         fout[F_THETA_MEAN + 5] = math.nan
     for j in range(3):
-        fout[F_THETA_MEAN + 6 + j] = cum_ev[S_MU + j]
+        fout[F_THETA_MEAN + 6 + j] = window_mean[S_MU + j]
     fout[F_THETA_RATE] = theta_rate
     fout[F_LNASP_RATE] = lnasp_rate
     fout[F_ASPECT_MAX] = math.exp(lnasp_max)
@@ -579,9 +549,9 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     iout[I_EARLY] = 1 if stop_early else 0
     iout[I_HALF] = n_half
     iout[I_OSC] = n_osc
-    iout[I_STEPS] = n_acc
-    iout[I_REJ] = n_rej
-    iout[I_RHS] = n_rhs
+    iout[I_STEPS] = counts[0]
+    iout[I_REJ] = counts[1]
+    iout[I_RHS] = counts[2]
 
 
 @jit_parallel

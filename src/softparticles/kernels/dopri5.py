@@ -23,6 +23,11 @@ STATUS_MAX_STEPS = 1
 STATUS_STEP_UNDERFLOW = 2
 STATUS_NON_FINITE = 3
 STATUS_NAMES = ("success", "max_steps", "step_underflow", "non_finite")
+# Outcomes of attempt_step besides the failure statuses above.
+STEP_ACCEPTED = -1
+STEP_REJECTED = -2
+
+_EPS = 2.220446049250313e-16
 
 N_STAGES = 7
 
@@ -205,3 +210,73 @@ def retry_step_size(h, err):
     if not math.isfinite(err):
         return h * FAC_MIN
     return h / min(1.0 / FAC_MIN, err ** EXPO1 / SAFETY)
+
+
+@jit
+def attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, t, t_end, h, h_max,
+                 h_fixed, rtol, atol, control, counts):
+    """Try one step of proposed size h from (t, y), with step-size control.
+
+    Parameters
+    ----------
+    dim, l0, two_over_g, pr_method, ws
+        Model arguments.
+    y, k, y_new, y_tmp
+        As in :func:`dopri5_step` (``k[0]`` = f(y) on entry).
+    t, t_end : float
+        Current and final time; a step that would end within rounding of ``t_end`` is
+        stretched to land on it.
+    h, h_max : float
+        Proposed and largest step.
+    h_fixed : float
+        If positive, fixed steps of this size without error control.
+    rtol, atol : float
+    control : float64[3]
+        ``(err_old, rejected_last, non_finite_last)`` of the PI controller, updated.
+    counts : int64[3]
+        ``(accepted, rejected, RHS evaluations)``, updated.
+
+    Returns
+    -------
+    code : int
+        ``STEP_ACCEPTED``, ``STEP_REJECTED``, or a failure ``STATUS_*``.
+    h_used, h_next : float
+        The size of this step and the proposal for the next attempt.
+    last : bool
+        The step ends at ``t_end``.
+    """
+    h = min(h, h_max)
+    last = False
+    if t + h >= t_end - 64.0 * _EPS * max(abs(t_end), 1.0):
+        h = t_end - t
+        last = True
+    if not h > 16.0 * _EPS * max(abs(t), 1.0):  # also catches a NaN step
+        return (STATUS_NON_FINITE if control[2] != 0.0 else STATUS_STEP_UNDERFLOW), h, h, last
+    err = dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, rtol, atol)
+    counts[2] += 6
+    # A non-finite state is a failure; an overflowing error norm is merely a rejection.
+    finite = all_finite(y_new)
+    if h_fixed > 0.0:
+        if not finite:
+            return STATUS_NON_FINITE, h, h, last
+        counts[0] += 1
+        return STEP_ACCEPTED, h, h_fixed, last
+    if not finite or not err <= 1.0:
+        counts[1] += 1
+        control[1] = 1.0
+        control[2] = 0.0 if finite else 1.0
+        return STEP_REJECTED, h, retry_step_size(h, err), last
+    counts[0] += 1
+    h_next = next_step_size(h, err, control[0], control[1] != 0.0)
+    control[0] = max(err, ERR_OLD_FLOOR)
+    control[1] = 0.0
+    control[2] = 0.0
+    return STEP_ACCEPTED, h, h_next, last
+
+
+@jit
+def new_controller():
+    """Fresh ``(control, counts)`` arrays for :func:`attempt_step`."""
+    control = np.zeros(3)
+    control[0] = ERR_OLD_FLOOR
+    return control, np.zeros(3, dtype=np.int64)

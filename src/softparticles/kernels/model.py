@@ -207,21 +207,13 @@ def rhs_3d(y, dydt, l0, two_over_g, pr_method, ws):
 
 
 @jit
-def rhs_2d(y, dydt, l0, two_over_g, pr_method, ws):
-    """Time derivative of the 2-D state (elliptic cylinder in the x1-x2 plane), eq. (A8) content.
+def principal_frame_2d(psi00, psi11, psi01, q, mu):
+    """Principal axes of the 2x2 ``Psi = log A``.
 
-    Same equations as :func:`rhs_3d` on the x1-x2 plane, written out in scalars: with the
-    principal angle phi of Psi, frame changes only need ``cos 2 phi`` and ``sin 2 phi``, and
-    P, R (A7) and ``d coth(d/2)`` all follow from one ``exp``. ``pr_method`` is accepted for a
-    uniform signature (2-D always uses the closed form).
+    Fills ``q`` (columns: long axis, short axis, x3) and ``mu`` (log squared semi-axes, long
+    first, 0 for x3); returns ``(cos 2 phi, sin 2 phi, radius)`` with phi the angle of the long
+    axis and ``radius = (mu0 - mu1)/2``.
     """
-    q = ws[0]
-    mu = ws[1]
-    d_p = ws[2]
-    w_p = ws[3]
-    psi00 = y[0]
-    psi11 = y[1]
-    psi01 = y[2]
     half_diff = 0.5 * (psi00 - psi11)
     radius = math.sqrt(half_diff * half_diff + psi01 * psi01)
     mid = 0.5 * (psi00 + psi11)
@@ -240,6 +232,9 @@ def rhs_2d(y, dydt, l0, two_over_g, pr_method, ws):
         if s2 < 0.0:
             s = -s
         c = 0.5 * s2 / s
+    for i in range(3):
+        for j in range(3):
+            q[i, j] = 0.0
     q[0, 0] = c
     q[1, 0] = s
     q[0, 1] = -s
@@ -248,6 +243,23 @@ def rhs_2d(y, dydt, l0, two_over_g, pr_method, ws):
     mu[0] = mid + radius
     mu[1] = mid - radius
     mu[2] = 0.0
+    return c2, s2, radius
+
+
+@jit
+def rhs_2d(y, dydt, l0, two_over_g, pr_method, ws):
+    """Time derivative of the 2-D state (elliptic cylinder in the x1-x2 plane), eq. (A8) content.
+
+    Same equations as :func:`rhs_3d` on the x1-x2 plane, written out in scalars: with the
+    principal angle phi of Psi, frame changes only need ``cos 2 phi`` and ``sin 2 phi``, and
+    P, R (A7) and ``d coth(d/2)`` all follow from one ``exp``. ``pr_method`` is accepted for a
+    uniform signature (2-D always uses the closed form).
+    """
+    q = ws[0]
+    mu = ws[1]
+    d_p = ws[2]
+    w_p = ws[3]
+    c2, s2, radius = principal_frame_2d(y[0], y[1], y[2], q, mu)
 
     # (A7): the axis ratio is b/a = exp((mu1 - mu0)/2) = exp(-radius).
     x = math.exp(-radius)  # = omega = b/a

@@ -26,7 +26,7 @@ import numpy as np
 from .._jit import jit
 from .dopri5 import dense_output
 from .linalg import eigh3_fast
-from .model import unpack_sym3
+from .model import principal_frame_2d, unpack_sym3
 
 # Two axes whose log squared lengths differ by less than this are treated as equal: the
 # eigenvectors of such a pair are not determined (relative axis difference ~5e-10).
@@ -244,23 +244,7 @@ def eig_log_shape(dim, y, m, q, mu):
     scratch. In 2-D the third axis is x3 with ``mu[2] = 0``.
     """
     if dim == 2:
-        half_diff = 0.5 * (y[0] - y[1])
-        radius = math.sqrt(half_diff * half_diff + y[2] * y[2])
-        mid = 0.5 * (y[0] + y[1])
-        angle = 0.5 * math.atan2(y[2], half_diff)
-        c = math.cos(angle)
-        s = math.sin(angle)
-        for i in range(3):
-            for j in range(3):
-                q[i, j] = 0.0
-        q[0, 0] = c
-        q[1, 0] = s
-        q[0, 1] = -s
-        q[1, 1] = c
-        q[2, 2] = 1.0
-        mu[0] = mid + radius
-        mu[1] = mid - radius
-        mu[2] = 0.0
+        principal_frame_2d(y[0], y[1], y[2], q, mu)
     else:
         unpack_sym3(y, 0, m)
         eigh3_fast(m, mu, q)
@@ -351,3 +335,20 @@ def follow_labels(dim, h, y, k, s_from, s_to, e, mu_lab, established, q_to, mu_t
                 s_hi = s_to
         else:
             s_hi = 0.5 * (s_lo + s_hi)
+
+
+@jit
+def start_labels(dim, e, mu_lab, established, q, mu, e_tmp, mu_tmp):
+    """Label the initial eigen-decomposition ``(q, mu)`` against the user's frame ``e``.
+
+    ``e``/``mu_lab`` hold the initial frame and log squared axes in label order and are
+    overwritten with the labelled ones; ``established`` is initialised. Returns theta.
+    """
+    update_established(dim, mu_lab, established)
+    match_frame(dim, e, mu_lab, established, q, mu, e_tmp, mu_tmp)
+    for r in range(3):
+        mu_lab[r] = mu_tmp[r]
+        for c in range(3):
+            e[r, c] = e_tmp[r, c]
+    update_established(dim, mu_lab, established)
+    return math.atan2(e[1, 0], e[0, 0])

@@ -2,34 +2,24 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .._jit import jit
 from .dopri5 import (
-    ERR_OLD_FLOOR,
     STATUS_MAX_STEPS,
     STATUS_NON_FINITE,
-    STATUS_STEP_UNDERFLOW,
     STATUS_SUCCESS,
+    STEP_ACCEPTED,
+    STEP_REJECTED,
     all_finite,
+    attempt_step,
     dense_output,
-    dopri5_step,
     initial_step,
-    next_step_size,
-    retry_step_size,
+    new_controller,
 )
 from .linalg import from_frame
 from .model import new_workspace, rhs, unpack_sym2, unpack_sym3
-from .tracking import (
-    follow_labels,
-    match_frame,
-    new_tracking_workspace,
-    update_established,
-)
-
-_EPS = 2.220446049250313e-16
+from .tracking import follow_labels, new_tracking_workspace, start_labels
 
 
 @jit
@@ -115,14 +105,8 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
     tws = new_tracking_workspace()
 
     rhs(dim, y, k[0], l0, two_over_g, pr_method, ws)
-    n_rhs = 1
     established = np.zeros(3, dtype=np.int64)
-    update_established(dim, mu_lab, established)
-    match_frame(dim, e, mu_lab, established, ws[0], ws[1], e_tmp, mu_tmp)
-    e[:, :] = e_tmp
-    mu_lab[:] = mu_tmp
-    update_established(dim, mu_lab, established)
-    theta = np.array([math.atan2(e[1, 0], e[0, 0])])
+    theta = np.array([start_labels(dim, e, mu_lab, established, ws[0], ws[1], e_tmp, mu_tmp)])
 
     i_out = 0
     while i_out < n_out and t_out[i_out] <= 0.0:
@@ -132,45 +116,28 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
 
     t = 0.0
     t_end = t_out[n_out - 1]
+    control, counts = new_controller()
+    counts[2] = 1  # f(y0)
     if h_fixed > 0.0:
         h = h_fixed
     else:
         h = initial_step(dim, l0, two_over_g, pr_method, ws, y, k[0], t_end, rtol, atol, y_tmp,
                          f_tmp)
-        n_rhs += 1
-    err_old = ERR_OLD_FLOOR
-    rejected_last = False
-    non_finite_last = False
+        counts[2] += 1
     status = STATUS_SUCCESS
-    n_acc = 0
-    n_rej = 0
     while t < t_end:
-        if n_acc + n_rej >= max_steps:
+        if counts[0] + counts[1] >= max_steps:
             status = STATUS_MAX_STEPS
             break
-        h = min(h, h_max)
-        last = False
-        # Land exactly on t_end, stretching the step rather than leaving a sliver.
-        if t + h >= t_end - 64.0 * _EPS * max(abs(t_end), 1.0):
-            h = t_end - t
-            last = True
-        if not h > 16.0 * _EPS * max(abs(t), 1.0):  # also catches a NaN step
-            status = STATUS_NON_FINITE if non_finite_last else STATUS_STEP_UNDERFLOW
-            break
-        err = dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, rtol, atol)
-        n_rhs += 6
-        # A non-finite state is a failure; an overflowing error norm is merely a rejection.
-        finite = all_finite(y_new)
-        if h_fixed > 0.0:
-            if not finite:
-                status = STATUS_NON_FINITE
-                break
-        elif not finite or not err <= 1.0:
-            n_rej += 1
-            rejected_last = True
-            non_finite_last = not finite
-            h = retry_step_size(h, err)
+        code, h, h_next, last = attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new,
+                                             y_tmp, t, t_end, h, h_max, h_fixed, rtol, atol,
+                                             control, counts)
+        if code == STEP_REJECTED:
+            h = h_next
             continue
+        if code != STEP_ACCEPTED:
+            status = code
+            break
 
         t_new = t_end if last else t + h
         q_save[:, :] = ws[0]
@@ -193,16 +160,11 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
         y[:] = y_new
         k[0, :] = k[6, :]
         t = t_new
-        n_acc += 1
-        if h_fixed <= 0.0:
-            h = next_step_size(h, err, err_old, rejected_last)
-            err_old = max(err, ERR_OLD_FLOOR)
-            rejected_last = False
-            non_finite_last = False
+        h = h_next
 
-    stats[0] = n_acc
-    stats[1] = n_rej
-    stats[2] = n_rhs
+    stats[0] = counts[0]
+    stats[1] = counts[1]
+    stats[2] = counts[2]
     stats[3] = i_out
     if status == STATUS_SUCCESS and not all_finite(y):
         status = STATUS_NON_FINITE
