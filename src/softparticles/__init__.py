@@ -8,7 +8,10 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "load", "run_study", "shape_tensors", "simulate"]
+__all__ = [
+    "__version__", "load", "neutral_G", "roscoe_steady_state", "run_study", "shape_tensors",
+    "simulate", "steady_state", "steady_state_curve",
+]
 
 
 def __getattr__(name):
@@ -21,6 +24,14 @@ def __getattr__(name):
         from . import study
 
         return getattr(study, name)
+    if name in ("steady_state", "steady_state_curve", "neutral_G"):
+        from . import steady
+
+        return getattr(steady, name)
+    if name == "roscoe_steady_state":
+        from .roscoe import roscoe_steady_state
+
+        return roscoe_steady_state
     if name == "shape_tensors":
         from .tensors import shape_tensors
 

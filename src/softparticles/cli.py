@@ -1,7 +1,8 @@
 """Command-line interface of ``softparticles``.
 
 * ``simulate``: one particle's trajectory;
-* ``run STUDY.toml``: a parameter study into a Parquet dataset (resumable; Ctrl-C exits 130);
+* ``run STUDY.toml``: a parameter study into a Parquet dataset (resumable; Ctrl-C exits 130),
+  here or on a Dask cluster (``--scheduler tcp://HOST:8786`` or ``local:N``);
 * ``info DIR``: progress, regimes and spec of a study's output directory;
 * ``plot DIR --x G --y aspect_b``: a phase diagram;
 * ``cache-clear``: delete numba's compiled-kernel cache.
@@ -61,7 +62,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("study", type=Path, metavar="STUDY.toml", help="study file")
     run.add_argument("--out", type=Path, default=None,
                      help="output directory (default: study.output of the file)")
-    run.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
+    run.add_argument("--threads", type=int, default=None,
+                     help="numba threads (default: all); with --scheduler, per chunk on a "
+                     "worker, at most its thread count (the default)")
+    run.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="run the chunks on a Dask cluster: a scheduler address "
+                     "(tcp://HOST:8786) or local:N (a LocalCluster of N worker processes on "
+                     "this machine); this process writes the part files (docs/distributed.md)")
     run.add_argument("--overwrite", action="store_true",
                      help="replace a study already in the output directory")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -84,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--logy", action=argparse.BooleanOptionalAction, default=None,
                       help="log y axis (default: if sampled on a log range, or positive "
                       "values span > 2 decades)")
+    plot.add_argument("--boundary", action="store_true",
+                      help="draw the regime boundary: lines between neighbouring grid points "
+                      "or refined nodes of different regime (of the --color labels)")
     plot.add_argument("-o", "--output", type=Path, required=True,
                       help="image file (.png, .pdf, .svg, ...)")
 
@@ -148,6 +158,9 @@ def _cli_message(message: str) -> str:
 
 
 def _run(args, parser) -> int:
+    import importlib.util
+
+    from .backends import dask as dask_backend
     from .backends.local import run_local, validate_threads
     from .study import read_spec, resolve_output, sink
 
@@ -161,15 +174,31 @@ def _run(args, parser) -> int:
                      f"{args.study}: {message}")
     try:
         out = resolve_output(spec, args.out)
-        threads = validate_threads(args.threads)
+        if args.scheduler is None:
+            threads = validate_threads(args.threads)
+        else:  # the workers' core counts, not this machine's, bound the threads
+            dask_backend.parse_scheduler(args.scheduler)
+            threads = dask_backend.validate_threads(args.threads)
         sink.check_target(out, spec, overwrite=args.overwrite)
     except ValueError as exc:
         parser.error(_cli_message(str(exc)))
+    if args.scheduler is not None and importlib.util.find_spec("distributed") is None:
+        print("softparticles run: --scheduler needs dask.distributed (pip install "
+              "'softparticles[dask]')", file=sys.stderr)
+        return 1
     try:
-        run_local(spec, out, spec_text=spec_text, threads=threads, overwrite=args.overwrite,
-                  progress=not args.no_progress)
+        if args.scheduler is None:
+            run_local(spec, out, spec_text=spec_text, threads=threads,
+                      overwrite=args.overwrite, progress=not args.no_progress)
+        else:
+            dask_backend.run_dask(spec, out, scheduler=args.scheduler, spec_text=spec_text,
+                                  threads=threads, overwrite=args.overwrite,
+                                  progress=not args.no_progress)
     except KeyboardInterrupt:
         return 130
+    except ConnectionError as exc:
+        print(f"softparticles run: error: {_cli_message(str(exc))}", file=sys.stderr)
+        return 1
     summary = sink.info(out)
     print(f"{summary['cases_done']:,} cases in {out}: {_counts_text(summary['regimes'])}")
     if spec["plot"] is not None:
@@ -234,8 +263,9 @@ def _plot(args, parser) -> int:
     if df.empty:
         parser.error(f"{args.directory}: no finished cases yet")
     if len(df) < df.attrs["n_cases"]:
-        print(f"note: the study is incomplete ({len(df):,} of {df.attrs['n_cases']:,} cases)",
-              file=sys.stderr)
+        planned = " planned so far" if df.attrs["spec"]["sampling"]["method"] == "refine" else ""
+        print(f"note: the study is incomplete ({len(df):,} of {df.attrs['n_cases']:,} "
+              f"cases{planned})", file=sys.stderr)
     if args.where:
         try:
             df = df.query(args.where)
@@ -245,7 +275,7 @@ def _plot(args, parser) -> int:
             parser.error(f"--where: no case matches {args.where!r}")
     try:
         fig = phase_diagram(df, args.x, args.y, color=args.color, logx=args.logx,
-                            logy=args.logy, facet=args.facet)
+                            logy=args.logy, facet=args.facet, boundary=args.boundary)
     except ValueError as exc:
         parser.error(_cli_message(str(exc)))
     fig.savefig(args.output, dpi=150)

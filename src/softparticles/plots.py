@@ -3,11 +3,17 @@
 :func:`phase_diagram` draws one result column over two parameters: the regime (or any other
 label column) as fixed discrete colours with a legend, a numeric column (``mu_int_mean``,
 ``period``, ...) as a colour map with a colorbar. Grid data are drawn as cells, one rectangle
-per case centred on the sampled point; scattered (random, Sobol') data as points.
+per case centred on the sampled point; scattered (random, Sobol') data as points. Refined data
+(``sampling.method = "refine"``, plotted over two refined axes) are drawn as one rectangle per
+node, as wide as a cell of the node's level and centred on it, finer levels on top: the
+finest nodes along a boundary show it at the finest resolution, while a coarse node covers
+the uniform region around it. ``boundary=True`` draws the lines between neighbouring nodes
+(grid points, or nodes one finest spacing apart) whose regime differs.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -15,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from .engine import CASE_COLUMNS, REGIME_LABELS, STATUS_LABELS, SUMMARY_COLUMNS
+from .study.refine import COORDINATE_COLUMNS, Lattice, boundary_pairs
 
 #: One colour per regime, always the same (Okabe-Ito palette, colour-blind safe).
 REGIME_COLORS = {
@@ -26,6 +33,7 @@ REGIME_COLORS = {
     "failed": "#000000",
 }
 NAN_COLOR = "#E4E4E4"
+BOUNDARY_STYLE = {"color": "black", "linewidth": 0.9}
 #: Case parameters: the columns that can vary across a study.
 PARAMETERS = ("G", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg", "psi0_deg", "flow", "lam")
 #: Readable axis labels; other columns get their name and units.
@@ -74,7 +82,7 @@ def label(column: str) -> str:
 
 
 def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=None,
-                  logy=None, ax=None, facet=None):
+                  logy=None, ax=None, facet=None, boundary: bool = False):
     """Draw ``color`` over the ``x``-``y`` plane of a study's results.
 
     Parameters
@@ -94,6 +102,11 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
     facet : str, optional
         One panel per value of this column. By default, if exactly one other parameter varies
         and takes at most 6 values, the panels are made over it.
+    boundary : bool
+        Draw the boundary: a line across every edge between two neighbours whose ``color``
+        label differs (for a numeric ``color``: whose ``regime`` differs). Neighbours are
+        adjacent grid points, or for refined data nodes one finest lattice spacing apart, so
+        the line follows the finest cells along the boundary. Needs grid or refined data.
 
     Returns
     -------
@@ -102,8 +115,9 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
     Raises
     ------
     ValueError
-        Unknown or non-numeric columns, no rows, or other parameters varying on a grid (cells
-        would overlap): then filter (``df.query``, CLI ``--where``) or facet.
+        Unknown or non-numeric columns, no rows, other parameters varying on a grid (cells
+        would overlap): then filter (``df.query``, CLI ``--where``) or facet; ``boundary`` for
+        scattered data.
     """
     from matplotlib.figure import Figure
 
@@ -125,6 +139,11 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
             facet = leftover[0]
     panels = _panels(df, facet)
     scale = _ColorScale(df[color], color)
+    boundary_column = None
+    if boundary:
+        boundary_column = color if scale.discrete else "regime"
+        _check_column(df, boundary_column, "boundary", numeric=False)
+    spec = df.attrs.get("spec") or {}
 
     if ax is None:
         ncols = min(len(panels), 3)
@@ -138,7 +157,8 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
         fig, axes = ax.figure, [ax]
     projected = set()
     for axis, (title, part) in zip(axes, panels, strict=True):
-        projected |= _draw_panel(axis, part, x, y, scale, (x, y, facet), logx, logy)
+        projected |= _draw_panel(axis, part, x, y, scale, (x, y, facet), (logx, logy), spec,
+                                 boundary_column)
         axis.set_xscale("log" if logx else "linear")
         axis.set_yscale("log" if logy else "linear")
         if title:
@@ -147,7 +167,7 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
         axis.set_ylabel(label(y))
         if ax is None:
             axis.label_outer()
-    scale.add_key(fig, list(axes), inside=ax is not None)
+    scale.add_key(fig, list(axes), inside=ax is not None, boundary=boundary_column)
     lines = _title_lines(df, exclude=(x, y, facet), projected=sorted(projected))
     if panels[0][0] is None:  # one panel: over the axes, clear of a legend on the right
         axes[0].set_title(_wrapped(lines, TITLE_CHARS_PER_PANEL), fontsize="medium")
@@ -255,8 +275,9 @@ class _ColorScale:
         return {"cmap": ListedColormap(self.colors),
                 "norm": BoundaryNorm(np.arange(-0.5, k), k)}
 
-    def add_key(self, fig, axes, inside: bool) -> None:
-        """Legend (discrete) or colorbar (numeric) for all panels."""
+    def add_key(self, fig, axes, inside: bool, boundary: str | None = None) -> None:
+        """Legend (discrete) or colorbar (numeric) for all panels; a boundary line's entry."""
+        from matplotlib.lines import Line2D
         from matplotlib.patches import Patch
 
         if self.discrete:
@@ -266,9 +287,12 @@ class _ColorScale:
             title = label(self.column)
         else:
             fig.colorbar(self.mappable, ax=axes, label=label(self.column), shrink=0.9)
-            if not self.has_nan:
-                return
-            handles, title = [Patch(color=NAN_COLOR, label="undefined (NaN)")], None
+            handles = [Patch(color=NAN_COLOR, label="undefined (NaN)")] if self.has_nan else []
+            title = None
+        if boundary is not None:
+            handles.append(Line2D([], [], **BOUNDARY_STYLE, label=f"{label(boundary)} boundary"))
+        if not handles:
+            return
         where = "upper" if self.discrete else "lower"  # below a colorbar
         if inside:
             axes[0].legend(handles=handles, title=title, loc=f"{where} left",
@@ -291,9 +315,9 @@ def _categories(values: pd.Series) -> list:
 
 # --- drawing --------------------------------------------------------------------------------
 
-def _draw_panel(ax, part: pd.DataFrame, x: str, y: str, scale: _ColorScale, exclude, logx,
-                logy) -> set:
-    """Cells for grid data, points otherwise; returns the parameters projected over."""
+def _draw_panel(ax, part: pd.DataFrame, x: str, y: str, scale: _ColorScale, exclude, logs,
+                spec: dict, boundary_column) -> set:
+    """Cells for grid or refined data, points otherwise; returns the parameters projected over."""
     leftover = _varied(part, exclude)
     xs, ys = part[x].to_numpy(dtype=float), part[y].to_numpy(dtype=float)
     overlapping = pd.DataFrame({"x": xs, "y": ys}).duplicated().any()
@@ -304,13 +328,49 @@ def _draw_panel(ax, part: pd.DataFrame, x: str, y: str, scale: _ColorScale, excl
             f'slice, e.g. where "{leftover[0]} == {_value_text(part[leftover[0]].iloc[0])}" '
             "(pandas query; CLI --where), or make panels with facet (CLI --facet)")
     codes = scale.codes(part[scale.column])
+    refined = _refined_axes(part, spec, x, y)
     ux, uy = np.unique(xs), np.unique(ys)
-    is_grid = not leftover and not overlapping and len(part) >= 0.5 * ux.size * uy.size
-    if is_grid:
-        _draw_cells(ax, xs, ys, (ux, logx), (uy, logy), codes, scale)
+    if refined is not None:
+        lattice, pair = refined
+        coords = part[[COORDINATE_COLUMNS[a] for a in pair]].to_numpy(dtype=np.int64)
+        _draw_refined(ax, coords, part["refine_level"].to_numpy(), lattice, pair, codes, scale)
+        edges = tuple(functools.partial(_lattice_edge, lattice, a) for a in pair)
+    elif not leftover and not overlapping and len(part) >= 0.5 * ux.size * uy.size:
+        xe, ye = _draw_cells(ax, xs, ys, (ux, logs[0]), (uy, logs[1]), codes, scale)
+        coords = np.stack([np.searchsorted(ux, xs), np.searchsorted(uy, ys)], axis=1)
+        edges = tuple(functools.partial(_grid_edge, e) for e in (xe, ye))
     else:
+        if boundary_column is not None:
+            raise ValueError("boundary: needs grid or refined data (neighbouring points); "
+                             "these points are scattered (random or Sobol' sampling)")
         _draw_points(ax, xs, ys, codes, scale)
+        return set(leftover)
+    if boundary_column is not None:
+        _draw_boundary(ax, coords, part[boundary_column].to_numpy(dtype=object), edges)
     return set(leftover)
+
+
+def _refined_axes(part: pd.DataFrame, spec: dict, x: str, y: str):
+    """``(Lattice, (axis of x, axis of y))`` for refined data over two refined axes, else None."""
+    sampling = spec.get("sampling", {})
+    axes = sampling.get("axes", [])
+    if sampling.get("method") != "refine" or x not in axes or y not in axes:
+        return None
+    pair = (axes.index(x), axes.index(y))
+    if any(name not in part.columns
+           for name in ("refine_level", *(COORDINATE_COLUMNS[a] for a in pair))):
+        return None
+    return Lattice(spec), pair
+
+
+def _lattice_edge(lattice, axis: int, index) -> np.ndarray:
+    """Parameter value at a fractional index of a refined axis, clipped to the lattice."""
+    return lattice.coordinate(axis, np.clip(index, 0, lattice.shape[axis] - 1))
+
+
+def _grid_edge(edges: np.ndarray, index) -> np.ndarray:
+    """Grid cell edge at a half-integer index: ``i - 0.5`` is edges[i], ``i + 0.5`` edges[i+1]."""
+    return edges[(np.asarray(index) + 0.5).astype(np.int64)]
 
 
 def _edges(values: np.ndarray, log: bool) -> np.ndarray:
@@ -325,7 +385,8 @@ def _edges(values: np.ndarray, log: bool) -> np.ndarray:
     return 10.0**edges if log else edges
 
 
-def _draw_cells(ax, xs, ys, x_axis, y_axis, codes, scale: _ColorScale) -> None:
+def _draw_cells(ax, xs, ys, x_axis, y_axis, codes, scale: _ColorScale):
+    """Grid cells; returns the cell edges along x and y."""
     (ux, logx), (uy, logy) = x_axis, y_axis
     # Edges are midpoints in the axis's own scale, so cells look regular on log axes too.
     xe, ye = _edges(ux, logx), _edges(uy, logy)
@@ -343,6 +404,52 @@ def _draw_cells(ax, xs, ys, x_axis, y_axis, codes, scale: _ColorScale) -> None:
     scale.mappable = mesh
     ax.set_xlim(xe[0], xe[-1])
     ax.set_ylim(ye[0], ye[-1])
+    return xe, ye
+
+
+def _draw_refined(ax, coords: np.ndarray, levels: np.ndarray, lattice, pair, codes,
+                  scale: _ColorScale) -> None:
+    """One rectangle per node, a cell of its level wide, coarse levels first (finer on top).
+
+    The rectangles are clipped to the lattice, so the picture covers exactly the refined box.
+    """
+    from matplotlib.collections import PolyCollection
+
+    half = 2.0 ** (lattice.max_depth - levels - 1)  # in finest lattice spacings
+    (x0, x1), (y0, y1) = ((_lattice_edge(lattice, a, coords[:, k] - half),
+                           _lattice_edge(lattice, a, coords[:, k] + half))
+                          for k, a in enumerate(pair))
+    order = np.argsort(levels, kind="stable")
+    corners = np.stack([np.stack(corner, axis=-1) for corner in
+                        ((x0, y0), (x1, y0), (x1, y1), (x0, y1))], axis=1)
+    style = scale.mesh_style()
+    cells = PolyCollection(corners[order], array=np.ma.masked_invalid(codes[order]),
+                           cmap=style["cmap"].with_extremes(bad=NAN_COLOR), norm=style["norm"],
+                           linewidths=0, antialiaseds=False)
+    ax.add_collection(cells)
+    scale.mappable = cells
+    ax.set_xlim(x0.min(), x1.max())
+    ax.set_ylim(y0.min(), y1.max())
+
+
+def _draw_boundary(ax, coords: np.ndarray, labels: np.ndarray, edges) -> None:
+    """A line across each edge between lattice neighbours of different label.
+
+    ``edges`` maps a half-integer lattice index to the data coordinate, per axis.
+    """
+    from matplotlib.collections import LineCollection
+
+    first, second = boundary_pairs(coords, labels)
+    lower = coords[first].astype(float)
+    along = (coords[second] != coords[first]).argmax(axis=1)  # the axis the pair differs on
+    segments = np.empty((len(first), 2, 2))
+    for axis in (0, 1):
+        other = 1 - axis
+        mask = along == axis
+        segments[mask, :, axis] = edges[axis](lower[mask, axis] + 0.5)[:, None]
+        segments[mask, 0, other] = edges[other](lower[mask, other] - 0.5)
+        segments[mask, 1, other] = edges[other](lower[mask, other] + 0.5)
+    ax.add_collection(LineCollection(segments, **BOUNDARY_STYLE), autolim=False)
 
 
 def _single(color):
@@ -402,7 +509,7 @@ def save_study_plot(out, plot: dict) -> Path:
     out : str or os.PathLike
         The study's output directory.
     plot : dict
-        The validated ``[plot]`` section (x, y, color, where, facet, file).
+        The validated ``[plot]`` section (x, y, color, where, facet, file; boundary if set).
 
     Returns
     -------
@@ -417,7 +524,8 @@ def save_study_plot(out, plot: dict) -> Path:
         df = df.query(plot["where"])
         if df.empty:
             raise ValueError(f"plot.where: no case matches {plot['where']!r}")
-    fig = phase_diagram(df, plot["x"], plot["y"], color=plot["color"], facet=plot["facet"])
+    fig = phase_diagram(df, plot["x"], plot["y"], color=plot["color"], facet=plot["facet"],
+                        boundary=plot.get("boundary", False))
     path = Path(plot["file"])
     path = path if path.is_absolute() else out / path
     path.parent.mkdir(parents=True, exist_ok=True)

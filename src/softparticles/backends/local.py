@@ -3,6 +3,10 @@
 Parallelism is inside a chunk (the batch kernel's ``prange`` over its cases), so ``threads``
 only sets ``numba.set_num_threads`` for the run. Each chunk's part file is written atomically
 as soon as the chunk is done; Ctrl-C discards only the chunk in progress.
+
+A ``refine`` study runs level after level (:class:`softparticles.study.refine.Refinement`):
+each level's cases in chunks like a grid's, then its results are read back from disk to plan
+the next level, so a resumed run replays the finished levels from their part files.
 """
 
 from __future__ import annotations
@@ -71,30 +75,92 @@ def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | N
 
         evaluate = engine.evaluate_chunk
     sink.prepare(out, spec, to_toml(spec) if spec_text is None else spec_text, overwrite)
+    refine = spec["sampling"]["method"] == "refine"
+    try:
+        with _numba_threads(threads):
+            if refine:
+                _run_levels(spec, out, evaluate, threads, progress)
+            else:
+                _run_grid(spec, out, evaluate, threads, progress)
+    except KeyboardInterrupt:
+        if refine:
+            saved = sink.level_part_files(out)
+            levels = sorted({level for level, _ in saved})
+            done = (f"{len(saved)} part files of level(s) {', '.join(map(str, levels))}"
+                    if saved else "no chunks")
+        else:
+            done = f"{len(sink.part_files(out))} of {sampling.layout(spec).n_chunks} chunks"
+        print(f"\ninterrupted: {done} are safely in {out}; the chunk in progress was "
+              "discarded. Run the same command again to resume.", file=sys.stderr)
+        raise
+    return out
+
+
+def _run_grid(spec: dict, out: Path, evaluate, threads, progress: bool) -> None:
+    """The chunks of a grid, random or Sobol' study that are not on disk yet."""
     lay = sampling.layout(spec)
     todo = sink.remaining_chunks(out, spec)
     todo_cases = sum(stop - start for start, stop in map(lay.bounds, todo))
+    if lay.n_cases > LARGE_STUDY and todo:
+        _announce(spec, lay, todo_cases, evaluate, threads)
+    with _progress_bar(lay.n_cases, lay.n_cases - todo_cases, spec["study"]["name"],
+                       progress) as bar:
+        _run_chunks(spec, todo, lambda chunk: sampling.chunk_cases(spec, chunk),
+                    lambda chunk, results: sink.write_chunk(out, spec, chunk, results),
+                    evaluate, threads, bar)
 
+
+def _run_levels(spec: dict, out: Path, evaluate, threads, progress: bool) -> None:
+    """The levels of a refine study in order, each level's missing chunks, then the next level.
+
+    Each level's node set comes from the results of the levels before it as read back from
+    disk, so finished levels are replayed from their parts, never re-run.
+    """
+    from ..study.refine import Refinement
+
+    plan = Refinement(spec)
+    levels = []
+    while not plan.finished:
+        lay = sampling.layout_of(spec, plan.case_ids().size)
+        levels.append({"level": plan.level, **lay._asdict()})
+        sink.record_levels(out, spec, levels)
+        _run_level(spec, out, plan, lay, evaluate, threads, progress)
+        plan.advance(sink.read_level(out, spec, plan.level, ["case_id", plan.criterion]))
+    sink.record_levels(out, spec, levels, complete=True)
+
+
+def _run_level(spec: dict, out: Path, plan, lay: sampling.Layout, evaluate, threads,
+               progress: bool) -> None:
+    """The chunks of the current level of ``plan`` that are not on disk yet."""
+    level, case_ids = plan.level, plan.case_ids()
+    todo = sink.remaining_level_chunks(out, spec, level, case_ids, lay)
+    todo_cases = sum(stop - start for start, stop in map(lay.bounds, todo))
+
+    def chunk_ids(chunk):
+        return case_ids[slice(*lay.bounds(chunk))]
+
+    def write(chunk, results):
+        sink.write_level_chunk(out, spec, level, chunk, results, chunk_ids(chunk))
+
+    with _progress_bar(lay.n_cases, lay.n_cases - todo_cases,
+                       f"{spec['study']['name']} L{level}", progress) as bar:
+        _run_chunks(spec, todo, lambda chunk: plan.lattice.cases(chunk_ids(chunk)), write,
+                    evaluate, threads, bar)
+
+
+def _run_chunks(spec: dict, todo, cases_of, write, evaluate, threads, bar) -> None:
+    """Evaluate and write each chunk of ``todo``: ``write(chunk, evaluate(cases_of(chunk)))``."""
+    for chunk in todo:
+        cases = cases_of(chunk)
+        write(chunk, _evaluate(evaluate, spec, cases, threads))
+        bar.update(len(cases))
+
+
+def _progress_bar(total: int, initial: int, desc: str, progress: bool):
     from tqdm import tqdm
 
-    try:
-        with _numba_threads(threads):
-            if lay.n_cases > LARGE_STUDY and todo:
-                _announce(spec, lay, todo_cases, evaluate, threads)
-            with tqdm(total=lay.n_cases, initial=lay.n_cases - todo_cases, unit=" cases",
-                      desc=spec["study"]["name"], disable=not progress,
-                      dynamic_ncols=True) as bar:
-                for chunk in todo:
-                    cases = sampling.chunk_cases(spec, chunk)
-                    results = _evaluate(evaluate, spec, cases, threads)
-                    sink.write_chunk(out, spec, chunk, results)
-                    bar.update(len(cases))
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: {len(sink.part_files(out))} of {lay.n_chunks} chunks are safely "
-              f"in {out}; the chunk in progress was discarded. Run the same command again to "
-              "resume.", file=sys.stderr)
-        raise
-    return out
+    return tqdm(total=total, initial=initial, unit=" cases", desc=desc, disable=not progress,
+                dynamic_ncols=True)
 
 
 def _evaluate(evaluate, spec: dict, cases, threads):

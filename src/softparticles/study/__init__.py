@@ -19,7 +19,8 @@ from .spec import read_spec, resolve_output
 __all__ = ["info", "load", "read_spec", "resolve_output", "run_study"]
 
 
-def run_study(spec, out=None, threads=None, overwrite=False, progress=True) -> Path:
+def run_study(spec, out=None, threads=None, overwrite=False, progress=True,
+              scheduler=None) -> Path:
     """Run a parameter study in this process and return its output directory.
 
     Parameters
@@ -38,6 +39,11 @@ def run_study(spec, out=None, threads=None, overwrite=False, progress=True) -> P
         directory holding the same study is resumed and one holding another study is refused.
     progress : bool
         Show a progress bar (cases done, cases/s, time left) on stderr.
+    scheduler : str, distributed.Client or cluster, optional
+        Run the chunks on a Dask cluster (:func:`softparticles.backends.dask.run_dask`,
+        ``docs/distributed.md``): ``"tcp://HOST:8786"``, ``"local:N"``, a cluster object or a
+        Client. This process still writes the part files; ``threads`` is then per chunk on a
+        worker.
 
     Returns
     -------
@@ -50,14 +56,22 @@ def run_study(spec, out=None, threads=None, overwrite=False, progress=True) -> P
     ValueError
         Before any work, for an invalid spec (the message starts with the dotted field name),
         bad ``threads``, or an output directory holding another study.
+    ConnectionError
+        The scheduler did not answer (nothing written).
     KeyboardInterrupt
         On Ctrl-C, after the finished chunks are safely on disk; rerun to resume.
     """
-    from ..backends.local import run_local
-
     spec, spec_text = read_spec(spec)
-    out = run_local(spec, resolve_output(spec, out), spec_text=spec_text, threads=threads,
-                    overwrite=overwrite, progress=progress)
+    options = {"spec_text": spec_text, "threads": threads, "overwrite": overwrite,
+               "progress": progress}
+    if scheduler is None:
+        from ..backends.local import run_local
+
+        out = run_local(spec, resolve_output(spec, out), **options)
+    else:
+        from ..backends.dask import run_dask
+
+        out = run_dask(spec, resolve_output(spec, out), scheduler=scheduler, **options)
     if spec["plot"] is not None:
         from ..plots import save_study_plot
 

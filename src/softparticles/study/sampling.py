@@ -1,5 +1,7 @@
 """The cases of a study, one chunk at a time: grid, random and Sobol' sampling.
 
+(The cases of a ``refine`` study depend on results, level by level: see :mod:`.refine`.)
+
 Everything here is a function of the validated spec (see :mod:`.spec`) and a case or chunk
 index, so any process can build any chunk on its own and memory never depends on the size of
 the study: a grid is indexed with :func:`numpy.unravel_index`, random draws come in fixed
@@ -45,8 +47,14 @@ class Layout(NamedTuple):
 
 
 def n_cases(spec: dict) -> int:
-    """Number of cases of the study."""
-    if spec["sampling"]["method"] != "grid":
+    """Number of cases of the study (a refine study has none fixed in advance: ValueError)."""
+    method = spec["sampling"]["method"]
+    if method == "refine":
+        raise ValueError("sampling.method: a 'refine' study has no number of cases or chunks "
+                         "fixed in advance (each level depends on the results of the level "
+                         "before); its levels are planned by softparticles.study.refine and "
+                         "run by the local backend")
+    if method != "grid":
         return spec["sampling"]["n"]
     n = math.prod(grid_shape(spec))
     if n >= MAX_CASES:
@@ -56,7 +64,14 @@ def n_cases(spec: dict) -> int:
 
 def layout(spec: dict) -> Layout:
     """Number of cases, resolved chunk size (``output.chunk_size = 0``: automatic), chunks."""
-    n = n_cases(spec)
+    return layout_of(spec, n_cases(spec))
+
+
+def layout_of(spec: dict, n: int) -> Layout:
+    """Chunk layout of ``n`` cases under the spec's ``output.chunk_size`` (0: automatic).
+
+    Also used for each level of a refine study, whose size is known only when it starts.
+    """
     size = spec["output"]["chunk_size"]
     if size == 0:
         per_chunk = -(-n // AUTO_CHUNKS)
@@ -117,7 +132,7 @@ def _varies(axis) -> bool:
     return isinstance(axis, dict) or len(axis) > 1
 
 
-def _grid_flow_entries(spec: dict):
+def flow_entries(spec: dict):
     """The flow axis of a grid: names, lam (NaN unless mixed) and 3x3 gradients per entry."""
     params, dim = spec["parameters"], spec["study"]["dim"]
     names, lams, gradients = [], [], []
@@ -138,7 +153,7 @@ def grid_shape(spec: dict) -> tuple[int, ...]:
     params = spec["parameters"]
     lengths = [axis["n"] if isinstance(axis, dict) else len(axis)
                for axis in (params[name] for name in NUMERIC_AXES[spec["study"]["dim"]])]
-    return (*lengths, len(_grid_flow_entries(spec)[0]))
+    return (*lengths, len(flow_entries(spec)[0]))
 
 
 def _grid_cases(spec: dict, ids: np.ndarray) -> pd.DataFrame:
@@ -146,9 +161,9 @@ def _grid_cases(spec: dict, ids: np.ndarray) -> pd.DataFrame:
     index = np.unravel_index(ids, grid_shape(spec))
     values = {name: axis_values(params[name])[index[i]]
               for i, name in enumerate(NUMERIC_AXES[dim])}
-    names, lams, gradients = _grid_flow_entries(spec)
+    names, lams, gradients = flow_entries(spec)
     entry = index[-1]
-    return _case_frame(ids, values, names[entry], lams[entry], gradients[entry])
+    return case_frame(ids, values, names[entry], lams[entry], gradients[entry])
 
 
 # --- random and Sobol' ------------------------------------------------------------------------
@@ -237,11 +252,15 @@ def _drawn_cases(spec: dict, ids: np.ndarray, unit: np.ndarray) -> pd.DataFrame:
         lams[mixed] = draw("lam")[mixed]
         for lam in np.unique(lams[mixed]):
             gradients[mixed & (lams == lam)] = resolve_flow("mixed", float(lam), None, dim)
-    return _case_frame(ids, values, names, lams, gradients)
+    return case_frame(ids, values, names, lams, gradients)
 
 
-def _case_frame(ids, values: dict, flows, lams, gradients) -> pd.DataFrame:
-    """Assemble the case table in the column order of CASE_COLUMNS (2-D defaults filled)."""
+def case_frame(ids, values: dict, flows, lams, gradients) -> pd.DataFrame:
+    """Assemble the case table in the column order of CASE_COLUMNS (2-D defaults filled).
+
+    ``values`` maps numeric axis names to per-case arrays (2-D: without the 3-D-only axes);
+    ``flows``, ``lams`` and ``gradients`` (3x3 each) are per case too.
+    """
     m = len(ids)
     columns = {"case_id": np.asarray(ids, dtype=np.int64)}
     for name in ("G", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg", "psi0_deg"):

@@ -23,6 +23,16 @@ pyarrow's dataset discovery (and so ``pandas.read_parquet(OUT)``) skips names st
 ``_`` or ``.``: it reads exactly the part files, as long as nothing else is put in the
 directory (keep plots elsewhere, or name them ``_*.png``). :func:`load` and :func:`info` only
 look at ``part-*.parquet`` and are not affected by other files.
+
+A ``refine`` study (:mod:`.refine`) writes one part per chunk of each level,
+``part-L{level:02d}-{chunk:06d}.parquet``, with the schema :func:`schema_of`: :data:`SCHEMA`
+followed by the columns of :data:`~softparticles.study.refine.REFINE_COLUMNS`
+(``refine_level``, ``refine_i``, ``refine_j`` and, for 3 refined axes, ``refine_k``). Its parts
+also hold ``softparticles.refine_level``, ``softparticles.first_case`` and
+``softparticles.last_case``, and its manifest a ``refine`` record of the levels planned so far
+(``levels``: level, n_cases, chunk_size, n_chunks) and whether the refinement is
+``complete``; ``n_cases`` and ``n_chunks`` count the levels planned so far. Every other kind of
+study keeps the plain :data:`SCHEMA`.
 """
 
 from __future__ import annotations
@@ -42,6 +52,7 @@ import pyarrow.parquet as pq
 
 from .. import __version__
 from ..engine import CASE_COLUMNS, REGIME_LABELS, STATUS_LABELS, SUMMARY_COLUMNS
+from .refine import REFINE_COLUMNS, Lattice, refine_columns
 from .sampling import Layout, layout
 from .spec import canonical_json, describe, spec_from_json, spec_hash
 
@@ -52,19 +63,40 @@ PART_GLOB = "part-*.parquet"
 TEMP_GLOB = ".part-*.tmp-*"
 COMPRESSION = "zstd"
 _PART_NAME = re.compile(r"part-(\d{6,})\.parquet")
+_LEVEL_PART_NAME = re.compile(r"part-L(\d{2,})-(\d{6,})\.parquet")
 _META = "softparticles."
 
 COLUMNS = (*CASE_COLUMNS, *SUMMARY_COLUMNS)
 _ARROW_TYPES = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(),
                 "string": pa.string()}
 _NUMPY_TYPES = {"int64": np.int64, "float64": np.float64, "bool": np.bool_}
+
+
+def _schema(columns) -> pa.Schema:
+    return pa.schema([
+        pa.field(name, _ARROW_TYPES[dtype], metadata={"units": units, "description": text})
+        for name, dtype, units, text in columns
+    ])
+
+
 #: The Arrow schema of every part file (without the per-part key-value metadata).
-SCHEMA = pa.schema([
-    pa.field(name, _ARROW_TYPES[dtype], metadata={"units": units, "description": description})
-    for name, dtype, units, description in COLUMNS
-])
-UNITS = {name: units for name, _, units, _ in COLUMNS}
-DESCRIPTIONS = {name: description for name, _, _, description in COLUMNS}
+SCHEMA = _schema(COLUMNS)
+UNITS = {name: units for name, _, units, _ in (*COLUMNS, *REFINE_COLUMNS)}
+DESCRIPTIONS = {name: description for name, _, _, description in (*COLUMNS, *REFINE_COLUMNS)}
+
+
+def _is_refine(spec: dict) -> bool:
+    return spec["sampling"]["method"] == "refine"
+
+
+def columns_of(spec: dict) -> tuple:
+    """Column definitions of a study's parts: :data:`COLUMNS`, plus the refine columns."""
+    return (*COLUMNS, *refine_columns(spec)) if _is_refine(spec) else COLUMNS
+
+
+def schema_of(spec: dict) -> pa.Schema:
+    """Arrow schema of a study's parts: :data:`SCHEMA`, plus the refine columns."""
+    return _schema(columns_of(spec)) if _is_refine(spec) else SCHEMA
 
 
 def part_name(chunk: int) -> str:
@@ -72,27 +104,53 @@ def part_name(chunk: int) -> str:
     return f"part-{chunk:06d}.parquet"
 
 
+def level_part_name(level: int, chunk: int) -> str:
+    """File name of a refine level's chunk: ``part-L{level:02d}-{chunk:06d}.parquet``."""
+    return f"part-L{level:02d}-{chunk:06d}.parquet"
+
+
 def _versions() -> dict:
     return {"softparticles": __version__, "numba": package_version("numba"),
             "schema": SCHEMA_VERSION}
 
 
-def manifest(spec: dict) -> dict:
-    """Content of ``_manifest.json`` for a validated spec."""
-    lay = layout(spec)
-    return {
+def manifest(spec: dict, levels=(), complete: bool = False) -> dict:
+    """Content of ``_manifest.json`` for a validated spec.
+
+    ``levels`` (dicts with level, n_cases, chunk_size, n_chunks) and ``complete`` describe the
+    progress of a refine study; other studies ignore them.
+    """
+    if _is_refine(spec):
+        levels = [dict(level) for level in levels]
+        sizes = {"n_cases": sum(level["n_cases"] for level in levels),
+                 "chunk_size": spec["output"]["chunk_size"],
+                 "n_chunks": sum(level["n_chunks"] for level in levels)}
+    else:
+        sizes = layout(spec)._asdict()
+    out = {
         "format": "softparticles-study",
         "schema_version": SCHEMA_VERSION,
         "spec_hash": spec_hash(spec),
         "name": spec["study"]["name"],
         "dim": spec["study"]["dim"],
         "method": spec["sampling"]["method"],
-        "n_cases": lay.n_cases,
-        "chunk_size": lay.chunk_size,
-        "n_chunks": lay.n_chunks,
+        **sizes,
         "versions": _versions(),
         "spec": json.loads(canonical_json(spec)),
     }
+    if _is_refine(spec):
+        out["refine"] = {"levels": levels, "complete": bool(complete)}
+    return out
+
+
+def record_levels(out, spec: dict, levels, complete: bool = False) -> None:
+    """Rewrite the manifest of a refine study with its planned levels (atomically)."""
+    _write_manifest(Path(out), manifest(spec, levels, complete))
+
+
+def _write_manifest(out: Path, content: dict) -> None:
+    _atomic_write(out / MANIFEST_NAME, json.dumps(content, indent=2, allow_nan=False).encode()
+                  + b"\n")
 
 
 def read_manifest(path) -> dict:
@@ -140,7 +198,9 @@ def check_target(out, spec: dict, overwrite: bool = False) -> str:
     if overwrite:
         return "overwrite"
     new = manifest(spec)
-    keys = ("spec_hash", "schema_version", "n_cases", "chunk_size", "n_chunks")
+    keys = ("spec_hash", "schema_version", "method")
+    if not _is_refine(spec):  # a refine study's sizes grow with its levels
+        keys += ("n_cases", "chunk_size", "n_chunks")
     if all(old.get(key) == new[key] for key in keys):
         return "resume"
     raise ValueError(
@@ -153,21 +213,31 @@ def prepare(out, spec: dict, spec_text: str, overwrite: bool = False) -> str:
     """Make ``out`` ready for the chunks of ``spec`` and return the mode of :func:`check_target`.
 
     Removes temporary files of killed runs; on ``"overwrite"`` deletes the old part files, on
-    ``"resume"`` the part files that fail :func:`part_is_valid`; then writes the manifest and
-    the spec copy (atomically, like the parts).
+    ``"resume"`` the part files that fail :func:`part_is_valid` (for a refine study: whose
+    footer does not belong to the spec; each level's runner checks the rest, see
+    :func:`remaining_level_chunks`); then writes the manifest and the spec copy (atomically,
+    like the parts).
     """
     out = Path(out)
     mode = check_target(out, spec, overwrite)
     out.mkdir(parents=True, exist_ok=True)
     for temp in out.glob(TEMP_GLOB):
         temp.unlink(missing_ok=True)
-    lay = layout(spec)
-    for chunk, path in part_files(out).items():
-        if mode == "overwrite" or not part_is_valid(path, spec, chunk, lay):
+    grid_parts, level_parts = part_files(out), level_part_files(out)
+    if _is_refine(spec):
+        keep = {path for path in level_parts.values() if _footer(path, spec) is not None}
+        progress = read_manifest(out).get("refine", {}) if mode == "resume" else {}
+        content = manifest(spec, progress.get("levels", ()), progress.get("complete", False))
+    else:
+        lay = layout(spec)
+        keep = {path for chunk, path in grid_parts.items()
+                if part_is_valid(path, spec, chunk, lay)}
+        content = manifest(spec)
+    for path in (*grid_parts.values(), *level_parts.values()):
+        if mode == "overwrite" or path not in keep:
             path.unlink()
     # Parts go before the manifest: a crash in between leaves the old, still matching one.
-    _atomic_write(out / MANIFEST_NAME,
-                  json.dumps(manifest(spec), indent=2, allow_nan=False).encode() + b"\n")
+    _write_manifest(out, content)
     _atomic_write(out / SPEC_COPY_NAME, spec_text.encode())
     return mode
 
@@ -182,21 +252,76 @@ def part_files(out) -> dict[int, Path]:
     return dict(sorted(found.items()))
 
 
+def level_part_files(out) -> dict[tuple[int, int], Path]:
+    """Part files of a refine study present in ``out``, by (level, chunk)."""
+    found = {}
+    for path in Path(out).glob(PART_GLOB):
+        match = _LEVEL_PART_NAME.fullmatch(path.name)
+        if match:
+            found[int(match.group(1)), int(match.group(2))] = path
+    return dict(sorted(found.items()))
+
+
+def _footer(path, spec: dict):
+    """``(num_rows, key-value metadata as str)`` of a complete part of this spec, else None."""
+    try:
+        meta = pq.read_metadata(path)
+    except (OSError, pa.ArrowException):
+        return None
+    kv = {key.decode(): value.decode() for key, value in (meta.metadata or {}).items()}
+    if (kv.get(f"{_META}spec_hash") != spec_hash(spec)
+            or not meta.schema.to_arrow_schema().equals(schema_of(spec), check_metadata=False)):
+        return None
+    return meta.num_rows, kv
+
+
 def part_is_valid(path, spec: dict, chunk: int, lay: Layout | None = None) -> bool:
     """Whether a part file is complete and belongs to this chunk of this spec (footer only)."""
     lay = layout(spec) if lay is None else lay
     if not 0 <= chunk < lay.n_chunks:
         return False
-    try:
-        meta = pq.read_metadata(path)
-    except (OSError, pa.ArrowException):
-        return False
-    kv = meta.metadata or {}
+    footer = _footer(path, spec)
     start, stop = lay.bounds(chunk)
-    return (kv.get(f"{_META}spec_hash".encode()) == spec_hash(spec).encode()
-            and kv.get(f"{_META}chunk".encode()) == str(chunk).encode()
-            and meta.num_rows == stop - start
-            and meta.schema.to_arrow_schema().equals(SCHEMA, check_metadata=False))
+    return (footer is not None and footer[0] == stop - start
+            and footer[1].get(f"{_META}chunk") == str(chunk))
+
+
+def level_part_is_valid(path, spec: dict, level: int, chunk: int, case_ids) -> bool:
+    """Whether a refine part is complete and holds exactly ``case_ids`` of this level's chunk.
+
+    From the footer only: spec hash, schema, level, chunk, row count, first and last case id.
+    """
+    footer = _footer(path, spec)
+    if footer is None or footer[0] != len(case_ids) or not len(case_ids):
+        return False
+    return all(footer[1].get(f"{_META}{key}") == value
+               for key, value in _level_metadata(level, chunk, case_ids).items())
+
+
+def _level_metadata(level: int, chunk: int, case_ids) -> dict[str, str]:
+    return {"chunk": str(chunk), "refine_level": str(level),
+            "first_case": str(int(case_ids[0])), "last_case": str(int(case_ids[-1]))}
+
+
+def remaining_level_chunks(out, spec: dict, level: int, case_ids, lay: Layout) -> list[int]:
+    """Chunks of a refine level still to run; deletes this level's parts that do not match.
+
+    Parameters
+    ----------
+    case_ids : numpy.ndarray
+        The level's sorted case ids (:meth:`softparticles.study.refine.Refinement.case_ids`),
+        chunked by ``lay`` (:func:`softparticles.study.sampling.layout_of`).
+    """
+    todo = set(range(lay.n_chunks))
+    for (part_level, chunk), path in level_part_files(out).items():
+        if part_level != level:
+            continue
+        if chunk < lay.n_chunks and level_part_is_valid(path, spec, level, chunk,
+                                                        case_ids[slice(*lay.bounds(chunk))]):
+            todo.discard(chunk)
+        else:
+            path.unlink()
+    return sorted(todo)
 
 
 def remaining_chunks(out, spec: dict) -> list[int]:
@@ -216,15 +341,19 @@ def part_metadata(spec: dict, chunk: int) -> dict[str, str]:
             f"{_META}schema_version": str(SCHEMA_VERSION), f"{_META}chunk": str(chunk)}
 
 
-def to_table(frame: pd.DataFrame, metadata: dict | None = None) -> pa.Table:
-    """Convert a result frame (cases + summary columns) to a table with :data:`SCHEMA`."""
-    missing = [name for name in SCHEMA.names if name not in frame.columns]
-    unexpected = [str(name) for name in frame.columns if name not in SCHEMA.names]
+def to_table(frame: pd.DataFrame, metadata: dict | None = None, columns=COLUMNS) -> pa.Table:
+    """Convert a result frame (cases + summary columns) to a table with :data:`SCHEMA`.
+
+    ``columns`` (e.g. :func:`columns_of` a refine spec) gives another schema.
+    """
+    schema = SCHEMA if columns is COLUMNS else _schema(columns)
+    missing = [name for name in schema.names if name not in frame.columns]
+    unexpected = [str(name) for name in frame.columns if name not in schema.names]
     if missing or unexpected:
         raise ValueError(f"results: the columns do not match the schema (missing {missing}, "
                          f"unexpected {unexpected})")
     arrays = []
-    for name, dtype, _, _ in COLUMNS:
+    for name, dtype, _, _ in columns:
         if dtype == "string":
             array = pa.array(frame[name].to_numpy(dtype=object), pa.string(), from_pandas=True)
             if array.null_count:
@@ -233,7 +362,7 @@ def to_table(frame: pd.DataFrame, metadata: dict | None = None) -> pa.Table:
             # From numpy, so undefined floats stay NaN instead of becoming nulls.
             array = pa.array(frame[name].to_numpy(dtype=_NUMPY_TYPES[dtype]))
         arrays.append(array)
-    return pa.Table.from_arrays(arrays, schema=SCHEMA.with_metadata(metadata or {}))
+    return pa.Table.from_arrays(arrays, schema=schema.with_metadata(metadata or {}))
 
 
 def write_chunk(out, spec: dict, chunk: int, frame: pd.DataFrame) -> Path:
@@ -245,7 +374,34 @@ def write_chunk(out, spec: dict, chunk: int, frame: pd.DataFrame) -> Path:
         got = f", case ids {ids[0]}..{ids[-1]}" if len(ids) else ""
         raise ValueError(f"results: chunk {chunk} must hold the cases {start}..{stop - 1} in "
                          f"order, got {len(ids)} rows{got}")
-    path = Path(out) / part_name(chunk)
+    return _write_part(Path(out) / part_name(chunk), table)
+
+
+def write_level_chunk(out, spec: dict, level: int, chunk: int, frame: pd.DataFrame,
+                      case_ids) -> Path:
+    """Write a refine level's chunk atomically to ``out/part-L{level:02d}-{chunk:06d}.parquet``.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        The results of the chunk's cases (``evaluate``'s output), in ``case_ids`` order; the
+        refine columns are added here, from the case ids.
+    case_ids : numpy.ndarray
+        The chunk's planned case ids.
+    """
+    ids = frame["case_id"].to_numpy()
+    if not np.array_equal(ids, case_ids):
+        raise ValueError(f"results: level {level} chunk {chunk} must hold its {len(case_ids)} "
+                         f"planned cases in order, got {len(ids)} rows")
+    frame = frame.assign(**Lattice(spec).lattice_columns(case_ids))
+    metadata = {**part_metadata(spec, chunk),
+                **{f"{_META}{key}": value
+                   for key, value in _level_metadata(level, chunk, case_ids).items()}}
+    table = to_table(frame, metadata, columns_of(spec))
+    return _write_part(Path(out) / level_part_name(level, chunk), table)
+
+
+def _write_part(path: Path, table: pa.Table) -> Path:
     _atomic_write(path, lambda fh: pq.write_table(table, fh, compression=COMPRESSION))
     return path
 
@@ -292,20 +448,22 @@ def load(path, columns=None) -> pd.DataFrame:
         ordered Categoricals with the categories ``engine.REGIME_LABELS`` /
         ``engine.STATUS_LABELS``, ``flow`` a Categorical of the spec's flows. ``attrs`` holds
         ``units`` and ``descriptions`` (per column), ``spec`` (validated, defaults filled),
-        ``spec_hash``, ``n_cases`` (of the whole study) and ``path``.
+        ``spec_hash``, ``n_cases`` (of the whole study; of the levels planned so far for a
+        refine study, which also has the refine columns) and ``path``.
     """
     path = Path(path)
     info_ = read_manifest(path)
     spec = spec_from_json(json.dumps(info_["spec"]))
+    names = schema_of(spec).names
     if columns is None:
-        columns = list(SCHEMA.names)
+        columns = list(names)
     else:
         columns = list(columns)
-        unknown = [name for name in columns if name not in SCHEMA.names]
+        unknown = [name for name in columns if name not in names]
         if unknown:
             raise ValueError(f"columns: unknown column(s) {unknown}")
         columns = columns if "case_id" in columns else ["case_id", *columns]
-    table = _read(path, columns)
+    table = _read(path, spec, columns)
     df = table.to_pandas(strings_to_categorical=True)
     df = df.sort_values("case_id", kind="stable", ignore_index=True)
     flows = [*spec["parameters"]["flow"]]
@@ -322,11 +480,23 @@ def load(path, columns=None) -> pd.DataFrame:
     return df
 
 
-def _read(path: Path, columns: list[str]) -> pa.Table:
-    files = [str(p) for p in part_files(path).values()]
+def read_level(out, spec: dict, level: int, columns) -> pd.DataFrame:
+    """Columns of the parts of one refine level on disk (rows in no particular order)."""
+    files = [path for (part_level, _), path in level_part_files(out).items()
+             if part_level == level]
+    return _read_files(files, schema_of(spec), list(columns)).to_pandas()
+
+
+def _read(path: Path, spec: dict, columns: list[str]) -> pa.Table:
+    parts = level_part_files(path) if _is_refine(spec) else part_files(path)
+    return _read_files(list(parts.values()), schema_of(spec), columns)
+
+
+def _read_files(files, schema: pa.Schema, columns: list[str]) -> pa.Table:
     if not files:
-        return SCHEMA.empty_table().select(columns)
-    return ds.dataset(files, schema=SCHEMA, format="parquet").to_table(columns=columns)
+        return schema.empty_table().select(columns)
+    return ds.dataset([str(file) for file in files], schema=schema,
+                      format="parquet").to_table(columns=columns)
 
 
 def _categorical(series: pd.Series, categories, ordered: bool, what: str) -> pd.Series:
@@ -346,14 +516,29 @@ def info(path) -> dict:
         chunk_size, size_bytes, regimes, status`` (label -> count, in label order, zero counts
         left out), ``versions`` (of the run that created the manifest), ``spec`` and
         ``summary`` (:func:`softparticles.study.spec.describe`).
+
+    For a refine study, ``n_cases`` and ``n_chunks`` count the levels planned so far,
+    ``chunk_size`` is the largest of theirs, and ``summary`` ends with a ``levels`` line.
     """
     path = Path(path)
     info_ = read_manifest(path)
     spec = spec_from_json(json.dumps(info_["spec"]))
-    lay = _layout_of(info_)
-    parts = {chunk: p for chunk, p in part_files(path).items() if chunk < lay.n_chunks}
-    cases_done = sum(stop - start for start, stop in map(lay.bounds, parts))
-    counts = _read(path, ["regime", "status"]).to_pandas()
+    counts = _read(path, spec, ["regime", "status"]).to_pandas()
+    summary = describe(spec)
+    if _is_refine(spec):
+        progress = info_.get("refine", {})
+        levels = progress.get("levels", [])
+        parts = level_part_files(path)
+        lay = Layout(info_["n_cases"], max([level["chunk_size"] for level in levels],
+                                            default=info_["chunk_size"]), info_["n_chunks"])
+        cases_done = len(counts)
+        state = "complete" if progress.get("complete") else "in progress"
+        summary.append(("levels", ", ".join(f"L{level['level']} {level['n_cases']:,}"
+                                            for level in levels) + f" cases ({state})"))
+    else:
+        lay = _layout_of(info_)
+        parts = {chunk: p for chunk, p in part_files(path).items() if chunk < lay.n_chunks}
+        cases_done = sum(stop - start for start, stop in map(lay.bounds, parts))
     return {
         "path": str(path), "name": info_["name"], "dim": info_["dim"],
         "method": info_["method"], "spec_hash": info_["spec_hash"],
@@ -362,7 +547,7 @@ def info(path) -> dict:
         "size_bytes": sum(p.stat().st_size for p in parts.values()),
         "regimes": _counts(counts["regime"], REGIME_LABELS),
         "status": _counts(counts["status"], STATUS_LABELS),
-        "versions": info_.get("versions", {}), "spec": spec, "summary": describe(spec),
+        "versions": info_.get("versions", {}), "spec": spec, "summary": summary,
     }
 
 

@@ -27,7 +27,8 @@ are errors, so a typo is never silently ignored. This example is a valid study o
     velocity_gradient = [[[0, 1, 0], [0, 0, 0], [0, 0, 0]]]   # explicit traceless matrices
 
     [sampling]
-    method = "grid"               # "grid" (default), "random" or "sobol"
+    method = "grid"               # "grid" (default), "random", "sobol" or "refine" (see
+                                  # "Adaptive refinement" below for its keys)
     # n = 4096                    # random/sobol only (required there): number of cases
     # seed = 1                    # random/sobol only: integer >= 0 (default 0)
 
@@ -58,6 +59,8 @@ are errors, so a typo is never silently ignored. This example is a valid study o
     facet = "theta0_deg"          # optional: one panel per value of this column
     file = "_phase.png"           # relative to the output directory (then starting with '_',
                                   # so pandas.read_parquet(DIR) skips it), or a path elsewhere
+    boundary = true               # optional (default false): draw the lines where the regime
+                                  # (a discrete colour column) changes between grid neighbours
 
 Parameter axes
 ~~~~~~~~~~~~~~
@@ -107,6 +110,53 @@ cases are generated from the spec and the chunk index. Note that the Sobol' case
 value of a list axis (or one flow) are a structured subset of the sequence: plotted alone, they
 lie on wavy lines, although they still cover the ranges evenly. Use ``random`` if that matters.
 
+Adaptive refinement
+~~~~~~~~~~~~~~~~~~~
+``refine`` resolves the boundaries between regimes at the resolution of a fine grid while
+evaluating only the cases near them. This example resolves the (G, b/a) plane like a grid of
+1025 x 1025 points (1024 x 1024 cells), once for each of the two initial angles::
+
+    [sampling]
+    method = "refine"
+    axes = ["G", "aspect_b"]      # required: 2 or 3 distinct numeric parameter axes (or "lam")
+    max_depth = 6                 # required: integer >= 0, levels 0 (coarse grid) .. max_depth
+    criterion = "regime"          # "regime" (default) or a numeric summary column, e.g. "period"
+    # tolerance = 0.05            # column criterion only (required there): > 0
+
+    [parameters]
+    G = { log = [0.01, 10.0], n = 17 }          # refined axes: range tables, n = coarse points
+    aspect_b = { linear = [0.1, 1.0], n = 17 }
+    theta0_deg = [0.0, 45.0]      # other axes: as for a grid; each combination is refined alone
+
+* Each refined axis is a range table whose ``n >= 2`` is the number of points of the coarse
+  grid. The nodes lie on the finest lattice of ``(n - 1) * 2**max_depth + 1`` points per axis,
+  log- or linearly spaced: a node has exactly the values of the ``grid`` study with that
+  ``n`` (``numpy.geomspace`` / ``numpy.linspace``). At most ``2**20 + 1`` lattice points per
+  axis. ``lam`` can be refined only when ``flow = "mixed"`` is the only flow.
+* All other axes (numbers, lists or range tables, and the flow axis) form an outer grid as
+  for ``grid``, in the same order; each of its combinations (a *slice*, numbered row-major
+  from 0) is refined on its own.
+* Level 0 evaluates every coarse grid node. After level ``k < max_depth``, every cell of
+  level ``k`` whose ``2**d`` corners disagree is split into ``2**d`` cells of half the size
+  for level ``k + 1``, which evaluates the new nodes: the midpoints of the split cells' edges
+  and faces and their centres, each once, also where split cells share them. Corners disagree
+  when their regimes differ or, for a column criterion, when the column's values differ by
+  more than ``tolerance`` or some are NaN and others not. The refinement ends after level
+  ``max_depth``, or earlier when no cell is split. A region of one regime that lies inside a
+  coarse cell without reaching any of its corners is not found: choose the coarse ``n`` so
+  that the coarse grid touches every region.
+* Levels run one after another (level ``k + 1`` depends on level ``k``); a level's cases run
+  in chunks like a grid's, in ``case_id`` order, ``chunk_size = 0`` choosing the chunk size
+  from the level's number of cases as below.
+* ``case_id = slice * L + m``, where ``L`` is the number of finest lattice points per slice
+  and ``m`` the row-major index of the node on the finest lattice (axes in the order of
+  ``sampling.axes``). It depends only on the spec and the node: every run gives the same ids.
+  The rows have three extra int64 columns (four for 3 axes): ``refine_level`` (0 ..
+  max_depth) and ``refine_i``, ``refine_j`` (``refine_k``), the node's indices along
+  ``sampling.axes`` on the finest lattice.
+* Only the local backend (:func:`softparticles.run_study`, ``softparticles run``) runs the
+  levels; the per-chunk functions of :mod:`.sampling` refuse a refine spec.
+
 Output and resuming
 ~~~~~~~~~~~~~~~~~~~
 The results go to ``OUT/part-NNNNNN.parquet``, one file per chunk of ``chunk_size`` cases;
@@ -114,6 +164,9 @@ The results go to ``OUT/part-NNNNNN.parquet``, one file per chunk of ``chunk_siz
 2048)`` in 2-D (256 instead of 2048 in 3-D), a function of the spec only. Rerunning the
 same study resumes. The spec hash covers every field except ``study.output``, so moving the
 output with ``--out`` keeps the hash, while any other change makes it a different study.
+A ``refine`` study writes ``OUT/part-L{level:02d}-{chunk:06d}.parquet`` instead; a rerun
+recomputes each level's nodes from the results of the levels before it on disk, keeps the
+finished chunks and levels, and continues where the run stopped.
 
 Every field is checked before any work starts. Errors are ``ValueError`` whose message starts
 with the dotted field name, e.g. ``parameters.G: must be > 0, got -1.0``.
@@ -145,7 +198,13 @@ SECTIONS = ("study", "parameters", "sampling", "integration", "classification", 
 #: Keys of the optional [plot] section and their defaults (None: required).
 PLOT_DEFAULTS = {"x": None, "y": None, "color": "regime", "where": None, "facet": None,
                  "file": "_phase.png"}
-METHODS = ("grid", "random", "sobol")
+#: Optional [plot] switches, kept in the validated section only when given.
+PLOT_SWITCHES = ("boundary",)
+METHODS = ("grid", "random", "sobol", "refine")
+#: Keys of [sampling] that only method "refine" uses.
+REFINE_KEYS = ("axes", "max_depth", "criterion", "tolerance")
+#: Lattice points per refined axis, at most (the finest lattice of a refine study).
+REFINE_MAX_POINTS = 2**20 + 1
 #: Numeric parameter axes in grid order (the flow axis follows them).
 NUMERIC_AXES = {
     2: ("G", "aspect_b", "theta0_deg"),
@@ -262,18 +321,25 @@ def _study(raw) -> dict:
     return {"name": name, "dim": int(dim), "output": None if output is None else str(output)}
 
 
-def _sampling(raw: Mapping) -> dict:
-    _check_keys(raw, ("method", "n", "seed"), "sampling")
+def _sampling(raw: Mapping, dim: int) -> dict:
+    _check_keys(raw, ("method", "n", "seed", *REFINE_KEYS), "sampling")
     method = raw.get("method", "grid")
     if not isinstance(method, str) or method not in METHODS:
         raise ValueError(f"sampling.method: unknown method {method!r}; expected one of "
                          f"{', '.join(METHODS)}")
-    if method == "grid":
+    if method != "refine":
+        for key in REFINE_KEYS:
+            if key in raw:
+                raise ValueError(f"sampling.{key}: only used by method 'refine'; remove it")
+    if method in ("grid", "refine"):
+        why = ("a grid's size is the product of its axes" if method == "grid" else
+               "the coarse grid is set by the n of the refined axes")
         for key in ("n", "seed"):
             if key in raw:
-                raise ValueError(f"sampling.{key}: not used by method 'grid' (a grid's size is "
-                                 "the product of its axes); remove it")
-        return {"method": method}
+                raise ValueError(f"sampling.{key}: not used by method {method!r} ({why}); "
+                                 "remove it")
+        return {"method": method, **_refine_settings(raw, dim)} if method == "refine" else {
+            "method": method}
     if "n" not in raw:
         raise ValueError(f"sampling.n: required for method {method!r} (number of cases)")
     n = checks.positive_int(raw["n"], "sampling.n")
@@ -283,6 +349,84 @@ def _sampling(raw: Mapping) -> dict:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"sampling.seed: expected an integer >= 0, got {seed!r}")
     return {"method": method, "n": n, "seed": int(seed)}
+
+
+def refine_criteria() -> tuple[str, ...]:
+    """Values of ``sampling.criterion``: ``"regime"`` and the numeric summary columns."""
+    from ..engine import SUMMARY_COLUMNS
+
+    return ("regime", *(name for name, dtype, _, _ in SUMMARY_COLUMNS
+                        if dtype in ("float64", "int64")))
+
+
+def _refine_settings(raw: Mapping, dim: int) -> dict:
+    """axes, max_depth, criterion (and tolerance) of method 'refine'."""
+    axes = raw.get("axes")
+    allowed = (*NUMERIC_AXES[dim], "lam")
+    if axes is None:
+        raise ValueError("sampling.axes: required by method 'refine' (the 2 or 3 parameter "
+                         "axes to refine, e.g. [\"G\", \"aspect_b\"])")
+    if (not isinstance(axes, (list, tuple)) or not 2 <= len(axes) <= 3
+            or not all(isinstance(name, str) for name in axes)):
+        raise ValueError(f"sampling.axes: expected a list of 2 or 3 axis names, got {axes!r}")
+    for i, name in enumerate(axes):
+        if name in axes[:i]:
+            raise ValueError(f"sampling.axes: {name!r} is repeated; axes must be distinct")
+        if name not in allowed:
+            close = difflib.get_close_matches(name, allowed, n=1, cutoff=0.5)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"sampling.axes: {name!r} is not a numeric parameter axis of a "
+                             f"{dim}-D study{hint}; expected some of {', '.join(allowed)}")
+    if "max_depth" not in raw:
+        raise ValueError("sampling.max_depth: required by method 'refine' (number of "
+                         "refinement levels after the coarse grid, e.g. 5)")
+    depth = raw["max_depth"]
+    if isinstance(depth, bool) or not isinstance(depth, (int, np.integer)) or depth < 0:
+        raise ValueError(f"sampling.max_depth: expected an integer >= 0, got {depth!r}")
+    criterion = raw.get("criterion", "regime")
+    criteria = refine_criteria()
+    if not isinstance(criterion, str) or criterion not in criteria:
+        close = difflib.get_close_matches(str(criterion), criteria, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(f"sampling.criterion: {criterion!r} is neither 'regime' nor a numeric "
+                         f"summary column{hint}")
+    out = {"axes": list(axes), "max_depth": int(depth), "criterion": criterion}
+    if criterion == "regime":
+        if "tolerance" in raw:
+            raise ValueError("sampling.tolerance: only used with a column criterion, not with "
+                             "criterion = 'regime' (cells split where the regime changes)")
+        return out
+    if "tolerance" not in raw:
+        raise ValueError(f"sampling.tolerance: required by criterion {criterion!r} (cells "
+                         "whose corner values differ by more than it are split)")
+    tolerance = _positive(raw["tolerance"], "sampling.tolerance")
+    if not math.isfinite(tolerance):
+        raise ValueError(f"sampling.tolerance: must be finite, got {tolerance}")
+    return {**out, "tolerance": tolerance}
+
+
+def _check_refined_axes(sampling: dict, params: dict) -> None:
+    """Refined axes are range tables, lam only alone with 'mixed', and the lattice fits."""
+    points = []
+    for name in sampling["axes"]:
+        field = f"parameters.{name}"
+        if name == "lam" and (params["flow"] != ["mixed"] or "velocity_gradient" in params):
+            raise ValueError("sampling.axes: 'lam' can only be refined when parameters.flow = "
+                             "'mixed' is the only flow (no other flow, no velocity_gradient)")
+        axis = params[name]
+        if not isinstance(axis, dict):
+            raise ValueError(f"{field}: refined (sampling.axes), so it must be a range table "
+                             f"{{ log = [low, high], n = N }} or {{ linear = [low, high], "
+                             f"n = N }} with N coarse grid points, got {axis!r}")
+        count = (axis["n"] - 1) * 2 ** sampling["max_depth"] + 1
+        if count > REFINE_MAX_POINTS:
+            raise ValueError(f"sampling.max_depth: the finest lattice of {field} would have "
+                             f"{count:,} points, more than 2**20 + 1; lower max_depth or "
+                             f"{field}.n")
+        points.append(count)
+    if math.prod(points) >= 2**62:
+        raise ValueError(f"sampling.max_depth: the finest lattice has {math.prod(points):.3g} "
+                         "nodes, more than 2**62 (case ids are int64)")
 
 
 def _axis(raw, field: str, method: str, rule):
@@ -314,9 +458,11 @@ def _range(raw: Mapping, field: str, method: str, rule) -> dict:
     if kind == "log" and low <= 0.0:
         raise ValueError(f"{field}.log: log spacing needs bounds > 0, got [{low}, {high}]")
     out = {kind: [low, high]}
-    if method == "grid":
+    if method in ("grid", "refine"):
         if "n" not in raw:
-            raise ValueError(f"{field}.n: required by the grid method (number of values)")
+            what = ("number of values" if method == "grid" else
+                    "number of values; on a refined axis, of coarse grid points")
+            raise ValueError(f"{field}.n: required by the {method} method ({what})")
         n = raw["n"]
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
             raise ValueError(f"{field}.n: expected an integer >= 2 (use a number for a single "
@@ -406,9 +552,12 @@ def _plot(raw) -> dict | None:
         return None
     from ..engine import CASE_COLUMNS, SUMMARY_COLUMNS
 
-    _check_keys(raw, tuple(PLOT_DEFAULTS), "plot")
+    _check_keys(raw, (*PLOT_DEFAULTS, *PLOT_SWITCHES), "plot")
     columns = [c[0] for c in (*CASE_COLUMNS, *SUMMARY_COLUMNS)]
     out = {}
+    for key in PLOT_SWITCHES:
+        if key in raw:
+            out[key] = checks.boolean(raw[key], f"plot.{key}")
     for key, default in PLOT_DEFAULTS.items():
         value = raw.get(key, default)
         if value is None:
@@ -471,8 +620,10 @@ def validate(raw: Mapping) -> dict:
         if not isinstance(section, Mapping):
             raise ValueError(f"{name}: expected a table [{name}], got {section!r}")
     study = _study(raw.get("study"))
-    sampling = _sampling(raw.get("sampling", {}))
+    sampling = _sampling(raw.get("sampling", {}), study["dim"])
     parameters = _parameters(raw.get("parameters"), study["dim"], sampling["method"])
+    if sampling["method"] == "refine":
+        _check_refined_axes(sampling, parameters)
     integration = _settings(raw.get("integration", {}), "integration", INTEGRATION_DEFAULTS,
                             INTEGRATION_RULES)
     classification = _settings(raw.get("classification", {}), "classification",
@@ -595,14 +746,20 @@ def describe(spec: dict) -> list[tuple[str, str]]:
     """Human-readable ``(field, summary)`` lines of a validated spec, for ``info`` and logs."""
     study, sampling, params = spec["study"], spec["sampling"], spec["parameters"]
     method = sampling["method"]
+    refined = sampling.get("axes", [])
     if method == "grid":
         how = "grid (cartesian product)"
+    elif method == "refine":
+        split = ("the regime changes" if sampling["criterion"] == "regime" else
+                 f"{sampling['criterion']} varies by more than {sampling['tolerance']:g}")
+        how = (f"refine {' x '.join(refined)} to depth {sampling['max_depth']}, splitting "
+               f"cells where {split}; other axes: one refinement per combination")
     else:
         how = f"{method}, {sampling['n']:,} cases, seed {sampling['seed']}"
     lines = [("study", f"{study['name']} ({study['dim']}-D)"), ("sampling", how)]
     for name in (*NUMERIC_AXES[study["dim"]], "lam"):
         if name in params:
-            lines.append((name, _describe_axis(params[name], method)))
+            lines.append((name, _describe_axis(params[name], method, name in refined)))
     flows = list(params["flow"])
     if "velocity_gradient" in params:
         flows.append(f"{len(params['velocity_gradient'])} explicit matrix(es)")
@@ -614,18 +771,20 @@ def describe(spec: dict) -> list[tuple[str, str]]:
     return lines
 
 
-def _describe_axis(axis, method: str) -> str:
+def _describe_axis(axis, method: str, refined: bool = False) -> str:
+    gridded = method in ("grid", "refine")
     if isinstance(axis, dict):
         kind = "log" if "log" in axis else "linear"
         low, high = axis[kind]
-        if method == "grid":
+        if gridded:
             spacing = "log-spaced" if kind == "log" else "linearly spaced"
-            return f"{axis['n']} {spacing} values in [{low:g}, {high:g}]"
+            what = "coarse grid values, refined" if refined else "values"
+            return f"{axis['n']} {spacing} {what} in [{low:g}, {high:g}]"
         return f"{'log-uniform' if kind == 'log' else 'uniform'} in [{low:g}, {high:g}]"
     shown = ", ".join(f"{v:g}" for v in axis[:6]) + (", ..." if len(axis) > 6 else "")
     if len(axis) == 1:
         return shown
-    return f"{len(axis)} values: {shown}" if method == "grid" else f"one of {shown}"
+    return f"{len(axis)} values: {shown}" if gridded else f"one of {shown}"
 
 
 def _short(value) -> str:
