@@ -10,8 +10,13 @@ fastmath and error-model policy is decided here and nowhere else.
   kernel sources next to the cache and drops the whole cache when it changes. Clear it by hand
   with ``softparticles cache-clear``; set ``NUMBA_CACHE_DIR`` to move it (then clear it with
   ``softparticles cache-clear`` after editing the sources).
-* ``fastmath``: a set of LLVM flags that allows contraction and reassociation but keeps
-  ``nnan``/``ninf`` off, so NaN and inf checks in the kernels (status ``non_finite``) keep working.
+* ``fastmath``: :data:`FASTMATH`, deliberately empty. Value-changing LLVM flags (``contract``,
+  ``reassoc``, ``arcp``, ``afn``) let the optimiser round differently depending on the
+  compilation context: measured here, the parallel batch kernel then gave results differing
+  in the last bit between a process that compiled it and one that loaded it from the cache,
+  which breaks bit-identical resume and local-vs-cluster runs. ``nnan``/``ninf`` are never
+  wanted (the kernels test for NaN/inf to report ``non_finite``); ``nsz`` would flip signs of
+  zero in the output. Strict IEEE arithmetic costs little here (see benchmarks/README.md).
 * ``error_model="numpy"``: division by zero yields inf/NaN instead of raising inside a compiled
   loop; the kernels report such states through their status code.
 """
@@ -23,7 +28,7 @@ from pathlib import Path
 
 import numba
 
-FASTMATH = frozenset({"nsz", "arcp", "contract", "afn", "reassoc"})
+FASTMATH = frozenset()
 
 _OPTIONS = {"cache": True, "fastmath": set(FASTMATH), "error_model": "numpy", "nogil": True}
 
