@@ -45,7 +45,7 @@ from scipy.integrate import solve_ivp
 from softparticles import checks
 from softparticles.api import initial_state, simulate
 from softparticles.flows import named_velocity_gradient
-from softparticles.kernels.linalg import eigh3, from_frame, to_frame
+from softparticles.kernels.linalg import eigh3_fast, from_frame, to_frame
 from softparticles.kernels.model import (
     PR_CLOSED_FORM,
     PR_QUADRATURE,
@@ -269,7 +269,7 @@ def _loop_unpack_eigh3(states, n_sweeps):
     for _ in range(n_sweeps):
         for n in range(states.shape[0]):
             unpack_sym3(states[n], 0, m)  # eigh3 overwrites its input
-            eigh3(m, w, v)
+            eigh3_fast(m, w, v)
             acc += w[0] + v[0, 0]
     return acc
 
@@ -471,7 +471,7 @@ def bench_rhs(rng, settings, naive):
     x_states = normalised_squares(states.axes)
     total = rows[0][1]
     parts = [
-        ("unpack Psi + eigh3 (Jacobi)",
+        ("unpack Psi + eigh3_fast (closed form, Jacobi fallback)",
          time_compiled_loop(_loop_unpack_eigh3, (states.y,), n, settings)),
         ("exp of the 3 eigenvalues",
          time_compiled_loop(_loop_exp_axes, (states.mu,), n, settings)),
@@ -652,7 +652,7 @@ def bench_compile():
 
 # Cached package kernels this run loads, directly or through the benchmark loops.
 CACHED_KERNELS = (integrate_trajectory, rhs_3d, rhs_2d, shape_coefficients_3d,
-                  shape_coefficients_quadrature_3d, shape_coefficients_2d, eigh3)
+                  shape_coefficients_quadrature_3d, shape_coefficients_2d, eigh3_fast)
 
 
 def source_stamps():

@@ -71,8 +71,13 @@ def main(argv=None) -> int:
         df, seconds = _common.run(spec(shape, args.quick), args.out / shape, args)
         phase_diagram(df, "lam", "G", ax=ax)
         crit = critical_g(df)
-        ax.plot(crit["lam"], crit["G_c"], "k.-", lw=1, ms=3, label="G_c (first stretching)")
-        ax.legend(loc="lower left", fontsize="small")
+        key = ax.get_legend()  # the regime colours, right of the panel
+        (line,) = ax.plot(crit["lam"], crit["G_c"], "k.-", lw=1, ms=3,
+                          label="G_c (first stretching)")
+        handles = [*key.legend_handles, line] if key is not None else [line]
+        labels = [*(t.get_text() for t in key.get_texts()), line.get_label()] if key else None
+        ax.legend(handles=handles, labels=labels, title="regime", loc="upper left",
+                  bbox_to_anchor=(1.02, 1.0), fontsize="small")
         ax.set_title(f"{shape} (b/a = {SHAPES[shape][0]}, c/a = {SHAPES[shape][1]})")
         crit.to_csv(args.out / f"critical_G_{shape}.csv", index=False)
         counts = df.groupby("regime", observed=True).size().to_frame("cases")

@@ -2,8 +2,8 @@
 
 Initial b/a in (0.05, 1] x G log-spaced in [1e-3, 10], initial long-axis angle 0 and 45 degrees
 (200 x 200 x 2 = 80,000 cases; ``--quick``: 12 x 10 x 2). Maps: regime, period (full tumbling
-turn, or trembling period), window-averaged intrinsic viscosity mu' and first normal stress
-difference N1.
+turn, or trembling period), window-averaged intrinsic viscosity mu' (for G <= 1.5, where its
+variation across regimes shows on one colour scale) and first normal stress difference N1.
 
 What it shows: at small G the particle is nearly rigid and tumbles (Jeffery orbits; period
 2 pi (r + 1/r) for axis ratio r); softer particles (larger G) keep a bounded orientation and
@@ -52,9 +52,12 @@ def main(argv=None) -> int:
     args = _common.parse_args(NAME, __doc__.splitlines()[0], argv)
     args.out.mkdir(parents=True, exist_ok=True)
     df, seconds = _common.run(spec(args.quick), args.out, args)
-    for column, name in (("regime", "regime.png"), ("period", "period.png"),
-                         ("mu_int_mean", "mu_int.png"), ("N1_mean", "N1.png")):
-        fig = phase_diagram(df, "G", "aspect_b", color=column, facet="theta0_deg")
+    # mu' falls like 2(1 - G^2) at large G: its map is drawn for G <= 1.5, where the
+    # structure across regimes is visible on one colour scale.
+    maps = (("regime", "regime.png", df), ("period", "period.png", df),
+            ("mu_int_mean", "mu_int.png", df[df["G"] <= 1.5]), ("N1_mean", "N1.png", df))
+    for column, name, part in maps:
+        fig = phase_diagram(part, "G", "aspect_b", color=column, facet="theta0_deg")
         _common.save(fig, args.out, name)
     counts = df.groupby(["theta0_deg", "regime"], observed=True).size().unstack(fill_value=0)
     _common.summary(args.out, [
