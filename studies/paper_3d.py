@@ -28,7 +28,6 @@ Usage: ``python studies/paper_3d.py [--quick] [--out DIR]`` (default
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -44,6 +43,9 @@ import pandas as pd
 from softparticles import simulate
 from softparticles.roscoe import roscoe_curve
 from softparticles.steady import neutral_G, steady_state, steady_state_curve
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common  # sibling module of the study scripts
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "output" / "paper_3d"
 G_MAX = 2.0
@@ -222,10 +224,7 @@ def fig9(out: Path, quick: bool) -> None:
 
 def main(argv=None) -> int:
     """Run the study; returns the exit status."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="few points (smoke test)")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory")
-    args = parser.parse_args(argv)
+    args = _common.parse_args(DEFAULT_OUT.name, __doc__.split("\n\n")[0], argv)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()

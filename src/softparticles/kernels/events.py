@@ -129,46 +129,22 @@ def theta_on_step(dim, s, h, y, k, e_ref, theta_ref, y_tmp, yd_tmp, m, q, mu):
     return theta_and_rate(dim, y_tmp, yd_tmp, e_ref, theta_ref, m, q, mu)
 
 
-@jit
-def locate_theta_level(dim, level, h, y, k, e_ref, theta0, theta1, y_tmp, yd_tmp, m, q, mu):
-    """Step fraction where theta crosses ``level`` (theta0, theta1 bracket it); Illinois."""
-    s_lo = 0.0
-    s_hi = 1.0
-    f_lo = theta0 - level
-    f_hi = theta1 - level
-    side = 0
-    s = 0.5
-    for _ in range(MAX_ITER):
-        s = (s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (s_lo + s_hi)
-        if not s_lo < s < s_hi:
-            s = 0.5 * (s_lo + s_hi)
-        th, _ = theta_on_step(dim, s, h, y, k, e_ref, theta0 + s * (theta1 - theta0), y_tmp,
-                              yd_tmp, m, q, mu)
-        f = th - level
-        if f == 0.0 or s_hi - s_lo < S_TOL:
-            break
-        if (f > 0.0) == (f_lo > 0.0):
-            s_lo = s
-            f_lo = f
-            if side == -1:
-                f_hi *= 0.5
-            side = -1
-        else:
-            s_hi = s
-            f_hi = f
-            if side == 1:
-                f_lo *= 0.5
-            side = 1
-    return s
+# What an event root-finder zeroes: theta minus a level, or d theta/dt.
+_THETA_LEVEL = 0
+_THETA_RATE = 1
 
 
 @jit
-def locate_theta_maximum(dim, h, y, k, e_ref, theta0, rate0, rate1, y_tmp, yd_tmp, m, q, mu):
-    """Step fraction where ``d theta/dt`` changes sign (rate0 > 0 >= rate1); returns (s, theta)."""
+def _locate(kind, dim, level, h, y, k, e_ref, theta0, theta1, f0, f1, y_tmp, yd_tmp, m, q, mu):
+    """Illinois (modified regula falsi) on the step's dense output; returns (s, theta at s).
+
+    ``kind`` selects the function: ``theta(s) - level`` or ``d theta/dt (s)``; ``f0``, ``f1``
+    are its values at the step's ends (of opposite signs), ``theta0``, ``theta1`` theta there.
+    """
     s_lo = 0.0
     s_hi = 1.0
-    f_lo = rate0
-    f_hi = rate1
+    f_lo = f0
+    f_hi = f1
     side = 0
     s = 0.5
     th = theta0
@@ -176,7 +152,9 @@ def locate_theta_maximum(dim, h, y, k, e_ref, theta0, rate0, rate1, y_tmp, yd_tm
         s = (s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (s_lo + s_hi)
         if not s_lo < s < s_hi:
             s = 0.5 * (s_lo + s_hi)
-        th, f = theta_on_step(dim, s, h, y, k, e_ref, theta0, y_tmp, yd_tmp, m, q, mu)
+        th, rate = theta_on_step(dim, s, h, y, k, e_ref, theta0 + s * (theta1 - theta0), y_tmp,
+                                 yd_tmp, m, q, mu)
+        f = th - level if kind == _THETA_LEVEL else rate
         if f == 0.0 or s_hi - s_lo < S_TOL:
             break
         if (f > 0.0) == (f_lo > 0.0):
@@ -192,3 +170,18 @@ def locate_theta_maximum(dim, h, y, k, e_ref, theta0, rate0, rate1, y_tmp, yd_tm
                 f_lo *= 0.5
             side = 1
     return s, th
+
+
+@jit
+def locate_theta_level(dim, level, h, y, k, e_ref, theta0, theta1, y_tmp, yd_tmp, m, q, mu):
+    """Step fraction where theta crosses ``level`` (theta0, theta1 bracket it)."""
+    s, _ = _locate(_THETA_LEVEL, dim, level, h, y, k, e_ref, theta0, theta1, theta0 - level,
+                   theta1 - level, y_tmp, yd_tmp, m, q, mu)
+    return s
+
+
+@jit
+def locate_theta_maximum(dim, h, y, k, e_ref, theta0, rate0, rate1, y_tmp, yd_tmp, m, q, mu):
+    """Step fraction where ``d theta/dt`` changes sign (rate0 > 0 >= rate1); returns (s, theta)."""
+    return _locate(_THETA_RATE, dim, 0.0, h, y, k, e_ref, theta0, theta0, rate0, rate1, y_tmp,
+                   yd_tmp, m, q, mu)
