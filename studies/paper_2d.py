@@ -31,10 +31,8 @@ import sys
 import time
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common  # sibling module of the study scripts; selects matplotlib's Agg backend
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -42,10 +40,7 @@ import pandas as pd
 from softparticles import simulate
 from softparticles.steady import steady_state_curve
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common  # sibling module of the study scripts
-
-DEFAULT_OUT = Path(__file__).resolve().parent / "output" / "paper_2d"
+DEFAULT_OUT = _common.OUTPUT_ROOT / "paper_2d"
 G_MAX = 2.0
 STYLE = {
     "newton": dict(ls="none", marker="o", ms=5, mfc="none", mew=1.2),

@@ -32,10 +32,8 @@ import sys
 import time
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common  # sibling module of the study scripts; selects matplotlib's Agg backend
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -44,10 +42,7 @@ from softparticles import simulate
 from softparticles.roscoe import roscoe_curve
 from softparticles.steady import neutral_G, steady_state, steady_state_curve
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common  # sibling module of the study scripts
-
-DEFAULT_OUT = Path(__file__).resolve().parent / "output" / "paper_3d"
+DEFAULT_OUT = _common.OUTPUT_ROOT / "paper_3d"
 G_MAX = 2.0
 STEADY_COLUMNS = ["omega1", "omega2", "theta", "a", "b", "c", "D", "tau_aa", "tau_bb",
                   "tau_cc", "mu_int", "N1", "N2"]

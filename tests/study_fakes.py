@@ -1,5 +1,7 @@
 """A fast stand-in for ``engine.evaluate_chunk``: deterministic summary rows, no numba."""
 
+import copy
+
 import numpy as np
 import pandas as pd
 
@@ -53,3 +55,28 @@ class InterruptOnCall:
         if self.calls - 1 == self.k:
             raise KeyboardInterrupt
         return fake_evaluate(cases, *args, **kwargs)
+
+
+#: A tiny 2-D study: 48 cases in 5 chunks, the last one of 8.
+TINY_STUDY = {
+    "study": {"name": "tiny", "dim": 2},
+    "parameters": {"G": {"log": [0.01, 10.0], "n": 6}, "aspect_b": {"linear": [0.2, 1.0], "n": 4},
+                   "theta0_deg": [0.0, 45.0]},
+    "integration": {"t_end": 50.0},
+    "output": {"chunk_size": 10},
+}
+
+
+def with_changes(changes, base):
+    """Copy of ``base`` with ``{"section.key": value}`` set (value None deletes the key)."""
+    raw = copy.deepcopy(base)
+    for dotted, value in changes.items():
+        *path, key = dotted.split(".")
+        table = raw
+        for part in path:
+            table = table.setdefault(part, {})
+        if value is None:
+            table.pop(key, None)
+        else:
+            table[key] = value
+    return raw

@@ -27,15 +27,9 @@ from softparticles.backends.dask import parse_scheduler, run_dask, worker_thread
 from softparticles.backends.local import run_local  # noqa: E402
 from softparticles.cli import main  # noqa: E402
 from softparticles.study import read_spec, sink  # noqa: E402
-from study_fakes import InterruptOnCall, fake_evaluate  # noqa: E402
+from study_fakes import TINY_STUDY, InterruptOnCall, fake_evaluate  # noqa: E402
 
-RAW = {
-    "study": {"name": "tiny", "dim": 2},
-    "parameters": {"G": {"log": [0.01, 10.0], "n": 6}, "aspect_b": {"linear": [0.2, 1.0], "n": 4},
-                   "theta0_deg": [0.0, 45.0]},
-    "integration": {"t_end": 50.0},
-    "output": {"chunk_size": 10},
-}  # 48 cases in 5 chunks, the last one of 8
+RAW = TINY_STUDY  # 48 cases in 5 chunks, the last one of 8
 
 REAL = {  # 24 cases of the real kernel in 3 chunks: a few seconds once compiled
     "study": {"name": "real_2d", "dim": 2},

@@ -1,12 +1,12 @@
 """Adaptive refinement (sampling.method = "refine"): spec, levels, resume, plots, real model."""
 
-import copy
 import re
 
 import numpy as np
 import pandas as pd
 import pytest
 
+import study_fakes
 from softparticles import engine, run_study
 from softparticles.backends.local import run_local
 from softparticles.cli import main
@@ -35,17 +35,7 @@ FINE = 65
 
 def with_changes(changes, base=RAW):
     """Copy of ``base`` with ``{"section.key": value}`` set (value None deletes the key)."""
-    raw = copy.deepcopy(base)
-    for dotted, value in changes.items():
-        *path, key = dotted.split(".")
-        table = raw
-        for part in path:
-            table = table.setdefault(part, {})
-        if value is None:
-            table.pop(key, None)
-        else:
-            table[key] = value
-    return raw
+    return study_fakes.with_changes(changes, base)
 
 
 def full_grid(raw, points):

@@ -14,15 +14,9 @@ from softparticles.backends.local import run_local, validate_threads
 from softparticles.engine import REGIME_LABELS, STATUS_LABELS
 from softparticles.study import info, load, read_spec, sink
 from softparticles.study.spec import canonical_json, spec_hash
-from study_fakes import InterruptOnCall, fake_evaluate
+from study_fakes import TINY_STUDY, InterruptOnCall, fake_evaluate
 
-RAW = {
-    "study": {"name": "tiny", "dim": 2},
-    "parameters": {"G": {"log": [0.01, 10.0], "n": 6}, "aspect_b": {"linear": [0.2, 1.0], "n": 4},
-                   "theta0_deg": [0.0, 45.0]},
-    "integration": {"t_end": 50.0},
-    "output": {"chunk_size": 10},
-}  # 48 cases in 5 chunks, the last one of 8
+RAW = TINY_STUDY  # 48 cases in 5 chunks, the last one of 8
 
 
 def run(out, raw=RAW, evaluate=fake_evaluate, **kwargs):

@@ -1,6 +1,5 @@
 """Study files: validation, defaults, canonical hash, case generation (no kernels run)."""
 
-import copy
 import re
 import tracemalloc
 
@@ -8,6 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import study_fakes
 from softparticles.engine import CASE_COLUMNS, CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS
 from softparticles.study import sampling
 from softparticles.study import spec as spec_module
@@ -29,17 +29,7 @@ BASE = {
 
 def with_changes(changes, base=BASE):
     """Copy of ``base`` with ``{"section.key": value}`` set (value None deletes the key)."""
-    raw = copy.deepcopy(base)
-    for dotted, value in changes.items():
-        *path, key = dotted.split(".")
-        table = raw
-        for part in path:
-            table = table.setdefault(part, {})
-        if value is None:
-            table.pop(key, None)
-        else:
-            table[key] = value
-    return raw
+    return study_fakes.with_changes(changes, base)
 
 
 def test_defaults_are_filled_in():

@@ -12,7 +12,6 @@ from . import checks
 from .flows import resolve_flow
 
 SHAPE_TENSOR_METHODS = {"closed_form": 0, "quadrature": 1}
-STATUS_NAMES = ("success", "max_steps", "step_underflow", "non_finite")
 
 
 class IntegrationWarning(UserWarning):
@@ -118,6 +117,7 @@ def simulate(
         ``attrs`` holds ``status``, ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
         ``velocity_gradient``.
     """
+    from .kernels.dopri5 import STATUS_NAMES
     from .kernels.trajectory import integrate_trajectory  # compiled on first use
 
     dim = checks.dimension(dim)
@@ -139,6 +139,7 @@ def simulate(
             f"shape_tensors: expected one of {', '.join(SHAPE_TENSOR_METHODS)}, "
             f"got {shape_tensors!r}"
         )
+    extra_row = False  # t_end appended to t_eval only to integrate that far, not reported
     if t_eval is None:
         n_out = checks.positive_int(n_out, "n_out")
         t_out = np.linspace(0.0, t_end, max(n_out, 2))
@@ -151,10 +152,6 @@ def simulate(
         if t_out[-1] < t_end:
             t_out = np.append(t_out, t_end)
             extra_row = True
-        else:
-            extra_row = False
-    if t_eval is None:
-        extra_row = False
     if tau0 is not None:
         tau0 = checks.symmetric_tensor(tau0, dim, "tau0")
         finger = np.eye(dim) + G * tau0[:dim, :dim]
@@ -191,11 +188,9 @@ def simulate(
     return df
 
 
-DEGENERATE = 1e-9
-
-
 def trajectory_frame(dim, l0, t, y, frame, mu, xi, theta):
     """Assemble the output DataFrame from the kernel's per-row arrays."""
+    from .kernels.tracking import DEGENERATE
     n = t.size
     axes = np.exp(0.5 * mu)
     a, b = axes[:, 0], axes[:, 1]

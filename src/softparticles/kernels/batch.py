@@ -24,7 +24,6 @@ import numpy as np
 from .._jit import jit, jit_parallel
 from .classify import (
     MIN_OSCILLATIONS,
-    REGIME_FAILED,
     REGIME_STEADY,
     REGIME_TREMBLING,
     REGIME_TUMBLING,
@@ -34,7 +33,6 @@ from .classify import (
 from .dopri5 import (
     STATUS_MAX_STEPS,
     STATUS_NON_FINITE,
-    STATUS_STEP_UNDERFLOW,
     STATUS_SUCCESS,
     STEP_ACCEPTED,
     STEP_REJECTED,
@@ -71,7 +69,6 @@ N_RANGE = 3  # signals with a tracked min/max: theta, omega1, omega2
 EVENT_CAPACITY = 64
 HALF, OSC = 0, 1
 
-_EPS = 2.220446049250313e-16
 _F = {name: i for i, name in enumerate(FLOAT_FIELDS)}
 _I = {name: i for i, name in enumerate(INT_FIELDS)}
 F_T_STOP = _F["t_stop"]
@@ -207,6 +204,23 @@ def _record_event(kind, t_ev, s, h, cum, sig_prev, sig, theta_ev, count, ev_t, e
     # ... and to the one it opens.
     run_min[kind, S_THETA] = theta_ev
     run_max[kind, S_THETA] = theta_ev
+
+
+@jit
+def _checkpoint(cp, t, sig, cum, cp_t, cp_theta, cp_lnasp, cp_cum, run_min, run_max):
+    """Snapshot the running integrals at ``t`` as checkpoint ``cp``.
+
+    ``cp`` is 0 for the start of the final window, 1 for the start of the steady interval; the
+    signal range of that window (row ``2 + cp`` of run_min/run_max) restarts at ``sig``.
+    """
+    cp_t[cp] = t
+    cp_theta[cp] = sig[S_THETA]
+    cp_lnasp[cp] = sig[S_LNASP]
+    for j in range(N_SIG):
+        cp_cum[cp, j] = cum[j]
+    for j in range(N_RANGE):
+        run_min[2 + cp, j] = sig[j]
+        run_max[2 + cp, j] = sig[j]
 
 
 @jit
@@ -386,14 +400,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
         # Checkpoints: start of the final window; start of the current steady interval.
         if not final_window_open and t_new >= t_final_window:
             final_window_open = True
-            cp_t[0] = t_new
-            cp_theta[0] = sig[S_THETA]
-            cp_lnasp[0] = sig[S_LNASP]
-            for j in range(N_SIG):
-                cp_cum[0, j] = cum[j]
-            for j in range(N_RANGE):
-                run_min[2, j] = sig[j]
-                run_max[2, j] = sig[j]
+            _checkpoint(0, t_new, sig, cum, cp_t, cp_theta, cp_lnasp, cp_cum, run_min, run_max)
         # Steady: theta, omega1, omega2 stay within steady_tol (relative) for steady_hold;
         # a range test, because at small G an explicit stepper jitters at its stability limit
         # and the derivative itself never becomes small.
@@ -407,14 +414,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
                 drifted = True
         if drifted:
             steady_since = t_new
-            cp_t[1] = t_new
-            cp_theta[1] = sig[S_THETA]
-            cp_lnasp[1] = sig[S_LNASP]
-            for j in range(N_SIG):
-                cp_cum[1, j] = cum[j]
-            for j in range(N_RANGE):
-                run_min[3, j] = sig[j]
-                run_max[3, j] = sig[j]
+            _checkpoint(1, t_new, sig, cum, cp_t, cp_theta, cp_lnasp, cp_cum, run_min, run_max)
 
         y[:] = y_new
         k[0, :] = k[6, :]
@@ -503,8 +503,6 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
 
     regime = classify(status == STATUS_SUCCESS, stretched, steady_held, n_half, n_osc, amp_last,
                       amp_ratio if not math.isnan(amp_ratio) else 0.0, lnasp_rate, min_amp)
-    if status != STATUS_SUCCESS:
-        regime = REGIME_FAILED
 
     fout[F_T_STOP] = t
     fout[F_WINDOW_START] = w_start
@@ -602,5 +600,4 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     return fout, iout
 
 
-__all__ = ["FLOAT_FIELDS", "INT_FIELDS", "STATUS_MAX_STEPS", "STATUS_NON_FINITE",
-           "STATUS_STEP_UNDERFLOW", "integrate_case", "run_batch"]
+__all__ = ["FLOAT_FIELDS", "INT_FIELDS", "integrate_case", "run_batch"]
