@@ -29,6 +29,8 @@ def fake_evaluate(cases, dim, integration, classification, threads=None):
             out[name] = regime
         elif name == "status":
             out[name] = np.full(n, "ok", dtype=object)
+        elif name == "stepper":
+            out[name] = np.where(g < integration["stiff_below_G"], "rodas4", "dopri5")
         elif dtype == "bool":
             out[name] = ids % 2 == 0
         elif dtype == "int64":
@@ -38,7 +40,7 @@ def fake_evaluate(cases, dim, integration, classification, threads=None):
     # Undefined values are NaN, as in the real kernel (no period unless periodic).
     out["period"] = np.where(regime == "tumbling", 2 * np.pi * (1 + g), np.nan)
     df = pd.DataFrame(out)
-    for col in ("status", "regime", "flow"):
+    for col in ("status", "regime", "stepper", "flow"):
         df[col] = df[col].astype("string")
     return df
 

@@ -125,6 +125,11 @@ def test_documented_example_is_a_valid_study():
     ({"integration.max_steps": 1e5}, "integration.max_steps: expected an integer"),
     ({"integration.h_max": 0.0}, "integration.h_max: must be > 0"),
     ({"integration.tend": 5.0}, "integration.tend: unknown key (did you mean 't_end'?)"),
+    ({"integration.method": "rodas"}, "integration.method: expected one of dopri5, rodas4, "
+                                      "auto, got 'rodas' (did you mean 'rodas4'?)"),
+    ({"integration.method": 4}, "integration.method: expected one of"),
+    ({"integration.stiff_below_G": -0.1}, "integration.stiff_below_G: must be >= 0"),
+    ({"integration.stiff_below_G": float("nan")}, "integration.stiff_below_G:"),
     ({"classification.early_stop": "yes"}, "classification.early_stop: expected true or false"),
     ({"classification.periods": 0}, "classification.periods: must be >= 1"),
     ({"classification.max_aspect": 1.0}, "classification.max_aspect: must be > 1"),
@@ -165,11 +170,12 @@ def test_canonical_hash_is_stable():
     # A literal: the hash identifies the dataset on disk, so it must not change by accident.
     # (Settings explicit, so that tuning the engine's defaults does not change it.)
     explicit = with_changes({"integration": dict(t_end=100.0, rtol=1e-6, atol=1e-9,
-                                                 max_steps=1000, h_max=float("inf")),
+                                                 max_steps=1000, h_max=float("inf"),
+                                                 method="auto", stiff_below_G=0.003),
                              "classification": dict(transient=10.0, periods=3, steady_tol=1e-6,
                                                     steady_hold=5.0, max_aspect=100.0,
                                                     min_amplitude=1e-5, early_stop=True)})
-    assert spec_hash(validate(explicit)) == "a92b465217d225e2"
+    assert spec_hash(validate(explicit)) == "88895217d4c79b66"  # since integration.method
     spec = validate(BASE)
     reordered = {"parameters": {"aspect_b": [0.5, 1], "G": {"n": 4, "log": [0.01, 10]}},
                  "study": {"dim": 2, "name": "t", "output": "elsewhere"}}

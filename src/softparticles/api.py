@@ -67,6 +67,8 @@ def simulate(
     h_max=math.inf,
     max_steps=2_000_000,
     shape_tensors="closed_form",
+    method="auto",
+    stiff_below_G=None,
 ):
     """Integrate one elastic particle in a uniform flow and return its trajectory.
 
@@ -109,15 +111,22 @@ def simulate(
     shape_tensors : str
         ``"closed_form"`` (Carlson integrals) or ``"quadrature"`` (eq. 3.17 on the sphere,
         slow, for cross-checks; 3-D only).
+    method : str
+        Stepper: ``"dopri5"`` (explicit Dormand-Prince 5(4)), ``"rodas4"`` (linearly implicit
+        Rosenbrock, for the stiff stress relaxation at small G) or ``"auto"``: rodas4 when
+        ``G < stiff_below_G``, else dopri5 — the same rule as the batch engine.
+    stiff_below_G : float, optional
+        Threshold of ``"auto"``; default ``softparticles.engine.INTEGRATION_DEFAULTS``.
 
     Returns
     -------
     pandas.DataFrame
         One row per output time; columns documented in the README ("Output columns").
         ``attrs`` holds ``status``, ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
-        ``velocity_gradient``.
+        ``velocity_gradient``, ``method`` (the stepper used).
     """
-    from .kernels.dopri5 import STATUS_NAMES
+    from .engine import INTEGRATION_DEFAULTS, METHODS
+    from .kernels.dopri5 import STATUS_NAMES, STEPPER_DOPRI5, STEPPER_RODAS4
     from .kernels.trajectory import integrate_trajectory  # compiled on first use
 
     dim = checks.dimension(dim)
@@ -139,6 +148,14 @@ def simulate(
             f"shape_tensors: expected one of {', '.join(SHAPE_TENSOR_METHODS)}, "
             f"got {shape_tensors!r}"
         )
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    if stiff_below_G is None:
+        stiff_below_G = INTEGRATION_DEFAULTS["stiff_below_G"]
+    stiff_below_G = checks.nonnegative_float(stiff_below_G, "stiff_below_G")
+    if method == "auto":
+        method = "rodas4" if G < stiff_below_G else "dopri5"
+    stepper = STEPPER_RODAS4 if method == "rodas4" else STEPPER_DOPRI5
     extra_row = False  # t_end appended to t_eval only to integrate that far, not reported
     if t_eval is None:
         n_out = checks.positive_int(n_out, "n_out")
@@ -170,13 +187,14 @@ def simulate(
     status = integrate_trajectory(
         dim, l0, 2.0 / G, SHAPE_TENSOR_METHODS[shape_tensors], y0, frame, mu0, t_out, rtol,
         atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out, stats,
+        stepper,
     )
     rows = int(stats[3]) - (1 if extra_row and stats[3] == m else 0)
     df = trajectory_frame(dim, l0, t_out[:rows], y_out[:rows], frame_out[:rows], mu_out[:rows],
                           xi_out[:rows], theta_out[:rows])
     df.attrs.update(
         status=STATUS_NAMES[status], n_steps=int(stats[0]), n_rejected=int(stats[1]),
-        n_rhs=int(stats[2]), G=G, dim=dim, velocity_gradient=l0.tolist(),
+        n_rhs=int(stats[2]), G=G, dim=dim, velocity_gradient=l0.tolist(), method=method,
     )
     if status != 0:
         warnings.warn(

@@ -25,6 +25,7 @@ CASE_COLUMNS = (
 )
 
 STATUS_LABELS = ("ok", "max_steps", "step_underflow", "non_finite")
+STEPPER_LABELS = ("dopri5", "rodas4")  # kernels.dopri5.STEPPER_DOPRI5, STEPPER_RODAS4
 REGIME_LABELS = ("steady", "trembling", "tumbling", "stretching", "undetermined", "failed")
 
 #: Summary columns added by :func:`evaluate_chunk`, with units and meaning.
@@ -74,11 +75,16 @@ SUMMARY_COLUMNS = (
     ("n_steps", "int64", "", "accepted steps"),
     ("n_rejected", "int64", "", "rejected steps"),
     ("n_rhs", "int64", "", "right-hand-side evaluations"),
+    ("stepper", "string", "", "dopri5 or rodas4 (integration.method, stiff_below_G)"),
 )
 
 #: Integration settings and their defaults.
 INTEGRATION_DEFAULTS = {"t_end": 200.0, "rtol": 1e-6, "atol": 1e-9, "max_steps": 500_000,
-                        "h_max": float("inf")}
+                        "h_max": float("inf"), "method": "auto", "stiff_below_G": 0.003}
+#: Values of ``integration.method``: explicit Dormand-Prince 5(4), the Rosenbrock method RODAS4
+#: (L-stable, for the stiff stress relaxation at small G), or RODAS4 for the cases with
+#: ``G < stiff_below_G`` and Dormand-Prince for the others.
+METHODS = ("dopri5", "rodas4", "auto")
 #: Classification settings and their defaults (documented in the README).
 CLASSIFICATION_DEFAULTS = {
     "transient": 20.0,
@@ -136,6 +142,8 @@ def settings_vector(integration: dict, classification: dict) -> np.ndarray:
         float(classification["steady_tol"]), float(classification["steady_hold"]),
         float(classification["max_aspect"]), float(classification["min_amplitude"]),
         1.0 if classification["early_stop"] else 0.0,
+        float(METHODS.index(integration.get("method", "auto"))),
+        float(integration.get("stiff_below_G", INTEGRATION_DEFAULTS["stiff_below_G"])),
     ])
 
 
@@ -146,8 +154,10 @@ def summary_frame(cases: pd.DataFrame, floats: np.ndarray, ints: np.ndarray) -> 
     out = {col: cases[col].to_numpy() for col in cases.columns}
     out["status"] = np.asarray(STATUS_LABELS, dtype=object)[ints[:, INT_FIELDS.index("status")]]
     out["regime"] = np.asarray(REGIME_LABELS, dtype=object)[ints[:, INT_FIELDS.index("regime")]]
+    out["stepper"] = np.asarray(STEPPER_LABELS, dtype=object)[
+        ints[:, INT_FIELDS.index("stepper")]]
     for name, dtype, _, _ in SUMMARY_COLUMNS:
-        if name in ("status", "regime"):
+        if name in ("status", "regime", "stepper"):
             continue
         if name in FLOAT_FIELDS:
             out[name] = floats[:, FLOAT_FIELDS.index(name)]
@@ -158,5 +168,6 @@ def summary_frame(cases: pd.DataFrame, floats: np.ndarray, ints: np.ndarray) -> 
     df = pd.DataFrame(out)
     df["status"] = df["status"].astype("string")
     df["regime"] = df["regime"].astype("string")
+    df["stepper"] = df["stepper"].astype("string")
     df["flow"] = df["flow"].astype("string")
     return df

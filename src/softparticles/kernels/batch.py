@@ -1,7 +1,8 @@
 """The batch kernel: a ``prange`` over the cases of a chunk, each integrated and classified.
 
-Every case is integrated by the same Dormand-Prince stepper and label tracking as ``simulate``,
-with online analysis instead of stored output:
+Every case is integrated by the same steppers (Dormand-Prince 5(4), or RODAS4 for the stiff
+cases at small G) and label tracking as ``simulate``, with online analysis instead of stored
+output:
 
 * signals at every accepted step: theta (unwrapped azimuth of axis a), omega1 = b/a,
   omega2 = c/a, mu_int, N1, N2 and ln(a_max/a_min); their running time integrals (trapezoid)
@@ -30,20 +31,26 @@ from .classify import (
     SUSTAINED,
     classify,
 )
+from .dense import N_DENSE
 from .dopri5 import (
     STATUS_MAX_STEPS,
     STATUS_NON_FINITE,
     STATUS_SUCCESS,
     STEP_ACCEPTED,
     STEP_REJECTED,
+    STEPPER_DOPRI5,
+    STEPPER_RODAS4,
     all_finite,
     attempt_step,
+    dopri5_dense,
     initial_step,
     new_controller,
+    store_row,
 )
 from .events import locate_theta_level, locate_theta_maximum, theta_rate_from_eig
-from .linalg import from_frame, to_frame
+from .linalg import copy_matrix, copy_vector, from_frame, to_frame
 from .model import new_workspace, rhs, unpack_sym2, unpack_sym3
+from .rosenbrock import attempt_rodas_step, new_rodas_controller, new_rosenbrock_workspace
 from .tracking import follow_labels, new_tracking_workspace, start_labels
 
 FLOAT_FIELDS = (
@@ -55,12 +62,16 @@ FLOAT_FIELDS = (
     "tau_ab_final", "tau_ac_final", "tau_bc_final",
 )
 INT_FIELDS = ("status", "regime", "early_stop", "n_half_turns", "n_oscillations", "n_steps",
-              "n_rejected", "n_rhs")
+              "n_rejected", "n_rhs", "stepper")
 
 # Settings vector layout (see softparticles.engine.settings_vector).
 _T_END, _RTOL, _ATOL, _MAX_STEPS, _H_MAX = 0, 1, 2, 3, 4
 _TRANSIENT, _PERIODS, _STEADY_TOL, _STEADY_HOLD, _MAX_ASPECT, _MIN_AMP, _EARLY = (
     5, 6, 7, 8, 9, 10, 11)
+_METHOD, _STIFF_BELOW_G = 12, 13
+N_SETTINGS = 14
+# Values of settings[_METHOD], in the order of softparticles.engine.METHODS.
+METHOD_DOPRI5, METHOD_RODAS4, METHOD_AUTO = 0, 1, 2
 
 # Signals: theta, omega1, omega2, mu_int, N1, N2, ln(aspect).
 N_SIG = 7
@@ -86,7 +97,7 @@ F_MU_FINAL = _F["mu_int_final"]
 F_OMEGA1_FINAL = _F["omega1_final"]
 F_THETA_FINAL = _F["theta_final"]
 F_TAU_FINAL = _F["tau_aa_final"]
-I_STATUS, I_REGIME, I_EARLY, I_HALF, I_OSC, I_STEPS, I_REJ, I_RHS = range(8)
+I_STATUS, I_REGIME, I_EARLY, I_HALF, I_OSC, I_STEPS, I_REJ, I_RHS, I_STEPPER = range(9)
 
 
 @jit
@@ -248,7 +259,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
         Case inputs (angles in radians).
     l0 : float64[3, 3]
         Velocity gradient.
-    settings : float64[12]
+    settings : float64[N_SETTINGS]
         See ``softparticles.engine.settings_vector``.
     fout : float64[len(FLOAT_FIELDS)]
     iout : int64[len(INT_FIELDS)]
@@ -265,6 +276,8 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     max_ln_aspect = math.log(settings[_MAX_ASPECT])
     min_amp = settings[_MIN_AMP]
     early = settings[_EARLY] != 0.0
+    method = int(settings[_METHOD])
+    stiff = method == METHOD_RODAS4 or (method == METHOD_AUTO and g < settings[_STIFF_BELOW_G])
     t_final_window = transient + 0.5 * (t_end - transient) if t_end > transient else 0.5 * t_end
     two_over_g = 2.0 / g
     d0_12 = 0.5 * (l0[0, 1] + l0[1, 0])
@@ -278,6 +291,11 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     y_tmp = np.empty(n)
     yd_tmp = np.empty(n)
     f_tmp = np.empty(n)
+    f_new = np.empty(n)
+    dense = np.empty((N_DENSE, n))
+    f_cur = np.empty(n)  # f(y), the first stage of both steppers
+    rws = new_rosenbrock_workspace(n)
+    rcontrol = new_rodas_controller()
     e = np.empty((3, 3))
     e_start = np.empty((3, 3))
     e_tmp = np.empty((3, 3))
@@ -309,11 +327,12 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     cp_lnasp = np.zeros(2)
 
     initial_case_state(dim, aspect_b, aspect_c, theta0, phi0, psi0, y, e, mu_lab)
-    rhs(dim, y, k[0], l0, two_over_g, 0, ws)
+    rhs(dim, y, f_cur, l0, two_over_g, 0, ws)
+    store_row(f_cur, k, 0)
     established = np.zeros(3, dtype=np.int64)
     theta[0] = start_labels(dim, e, mu_lab, established, ws[0], ws[1], e_tmp, mu_tmp)
     _signals(dim, ws, y, e, mu_lab, theta[0], d0_12, sig_prev, tau, xi)
-    _, rate_prev = theta_rate_from_eig(dim, ws[0], ws[1], k[0], e, theta[0], m3)
+    _, rate_prev = theta_rate_from_eig(dim, ws[0], ws[1], f_cur, e, theta[0], m3)
     lnasp_max = sig_prev[S_LNASP]
     # Until the final window opens, its checkpoint is t = 0 (a case may stop before).
     cp_theta[0] = sig_prev[S_THETA]
@@ -325,14 +344,14 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
 
     control, counts = new_controller()
     counts[2] = 1  # f(y0)
-    h = initial_step(dim, l0, two_over_g, 0, ws, y, k[0], t_end, rtol, atol, y_tmp, f_tmp)
+    h = initial_step(dim, l0, two_over_g, 0, ws, y, f_cur, t_end, rtol, atol, y_tmp, f_tmp)
     counts[2] += 1
     t = 0.0
     status = STATUS_SUCCESS
     n_half = 0
     half_dir = 0
     n_osc = 0
-    residual = _residual(y, k[0])
+    residual = _residual(y, f_cur)
     steady_since = math.nan
     stretched = False
     stop_early = False
@@ -342,8 +361,14 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
         if counts[0] + counts[1] >= max_steps:
             status = STATUS_MAX_STEPS
             break
-        code, h, h_next, last = attempt_step(dim, l0, two_over_g, 0, ws, y, k, y_new, y_tmp, t,
-                                             t_end, h, h_max, 0.0, rtol, atol, control, counts)
+        if stiff:
+            code, h, h_next, last = attempt_rodas_step(
+                dim, l0, two_over_g, 0, ws, y, f_cur, rws, y_new, f_new, dense, t, t_end, h,
+                h_max, 0.0, rtol, atol, rcontrol, counts)
+        else:
+            code, h, h_next, last = attempt_step(dim, l0, two_over_g, 0, ws, y, k, y_new,
+                                                 y_tmp, f_new, t, t_end, h, h_max, 0.0, rtol,
+                                                 atol, control, counts)
         if code == STEP_REJECTED:
             h = h_next
             continue
@@ -351,16 +376,18 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
             status = code
             break
         t_new = t_end if last else t + h
+        if not stiff:
+            dopri5_dense(k, dense)
 
         # Labels and theta at the end of the step.
-        q_save[:, :] = ws[0]
-        mu_save[:] = ws[1]
-        e_start[:, :] = e
+        copy_matrix(ws[0], q_save)
+        copy_vector(ws[1], mu_save)
+        copy_matrix(e, e_start)
         theta_start = theta[0]
-        follow_labels(dim, h, y, k, 0.0, 1.0, e, mu_lab, established, q_save, mu_save, theta,
+        follow_labels(dim, h, y, dense, 0.0, 1.0, e, mu_lab, established, q_save, mu_save, theta,
                       tws)
         _signals(dim, ws, y_new, e, mu_lab, theta[0], d0_12, sig, tau, xi)
-        _, rate = theta_rate_from_eig(dim, q_save, mu_save, k[6], e, theta[0], m3)
+        _, rate = theta_rate_from_eig(dim, q_save, mu_save, f_new, e, theta[0], m3)
 
         # Events inside the step, located on the dense output.
         lvl_start = math.floor((theta_start + 0.5 * math.pi) / math.pi)
@@ -368,8 +395,8 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
         if lvl_end != lvl_start:
             direction = 1 if lvl_end > lvl_start else -1
             level = (max(lvl_start, lvl_end)) * math.pi - 0.5 * math.pi
-            s_ev = locate_theta_level(dim, level, h, y, k, e_start, theta_start, theta[0], y_tmp,
-                                      yd_tmp, m3, q3, v3)
+            s_ev = locate_theta_level(dim, level, h, y, dense, e_start, theta_start, theta[0],
+                                      y_tmp, yd_tmp, m3, q3, v3)
             t_ev = t + s_ev * h
             if t_ev >= transient:
                 if direction != half_dir:
@@ -379,7 +406,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
                               ev_cum, ev_theta, ev_lnasp, ev_min, ev_max, run_min, run_max)
                 n_half += 1
         if rate_prev > 0.0 and rate <= 0.0:
-            s_ev, th_ev = locate_theta_maximum(dim, h, y, k, e_start, theta_start, rate_prev,
+            s_ev, th_ev = locate_theta_maximum(dim, h, y, dense, e_start, theta_start, rate_prev,
                                                rate, y_tmp, yd_tmp, m3, q3, v3)
             t_ev = t + s_ev * h
             if t_ev >= transient:
@@ -394,7 +421,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
             for j in range(N_RANGE):
                 run_min[row, j] = min(run_min[row, j], sig[j])
                 run_max[row, j] = max(run_max[row, j], sig[j])
-        residual = _residual(y_new, k[6])
+        residual = _residual(y_new, f_new)
         lnasp_max = max(lnasp_max, sig[S_LNASP])
 
         # Checkpoints: start of the final window; start of the current steady interval.
@@ -416,10 +443,11 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
             steady_since = t_new
             _checkpoint(1, t_new, sig, cum, cp_t, cp_theta, cp_lnasp, cp_cum, run_min, run_max)
 
-        y[:] = y_new
-        k[0, :] = k[6, :]
+        copy_vector(y_new, y)
+        copy_vector(f_new, f_cur)
+        store_row(f_new, k, 0)
         t = t_new
-        sig_prev[:] = sig
+        copy_vector(sig, sig_prev)
         rate_prev = rate
         h = h_next
 
@@ -550,10 +578,14 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     iout[I_STEPS] = counts[0]
     iout[I_REJ] = counts[1]
     iout[I_RHS] = counts[2]
+    iout[I_STEPPER] = STEPPER_RODAS4 if stiff else STEPPER_DOPRI5
 
 
 @jit_parallel
 def _run_batch_kernel(dim, g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
+    # One specialisation per dimension: the other dimension's branches are pruned at compile
+    # time, so the 2-D loop calls no 3-D code and its reference counting can be optimised away.
+    numba.literally(dim)
     for i in numba.prange(g.shape[0]):
         integrate_case(dim, g[i], aspect_b[i], aspect_c[i], angles[i, 0], angles[i, 1],
                        angles[i, 2], l0[i], settings, fout[i], iout[i])
@@ -569,7 +601,7 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     angles : float64[n, 3]
         theta0, phi0, psi0 in radians.
     l0 : float64[n, 3, 3]
-    settings : float64[12]
+    settings : float64[N_SETTINGS]
     threads : int, optional
         numba threads for this call; the previous setting is restored afterwards.
 

@@ -23,6 +23,10 @@ STATUS_MAX_STEPS = 1
 STATUS_STEP_UNDERFLOW = 2
 STATUS_NON_FINITE = 3
 STATUS_NAMES = ("success", "max_steps", "step_underflow", "non_finite")
+# Steppers the drivers (batch, trajectory) can run: this module's explicit Dormand-Prince 5(4)
+# or the linearly implicit RODAS4 of .rosenbrock, for the stiff stress relaxation at small G.
+STEPPER_DOPRI5 = 0
+STEPPER_RODAS4 = 1
 # Outcomes of attempt_step besides the failure statuses above.
 STEP_ACCEPTED = -1
 STEP_REJECTED = -2
@@ -83,7 +87,15 @@ def error_norm(y, y_new, err, rtol, atol):
 
 
 @jit
-def dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, rtol, atol):
+def store_row(v, m, row):
+    """``m[row, :] = v`` without creating a view."""
+    for i in range(v.shape[0]):
+        m[row, i] = v[i]
+
+
+@jit(inline="always")
+def dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, f_stage, rtol,
+                atol):
     """One Dormand-Prince step of size h from y; returns the scaled error norm.
 
     Parameters
@@ -98,32 +110,42 @@ def dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, rtol,
         Stage derivatives; ``k[0]`` must hold f(y) on entry. On return ``k[6]`` is f(y_new).
     y_new, y_tmp : float64[n]
         Output state and scratch (``y_tmp`` is left holding the error estimate).
+    f_stage : float64[n]
+        Each stage's derivative is evaluated here and copied into its row of ``k``: passing a
+        row view ``k[i]`` instead would cost a reference-count increment and decrement per
+        stage, which measured as a large share of a 2-D step. On return it holds f(y_new).
     rtol, atol : float
         Tolerances of the error norm.
     """
     n = y.shape[0]
     for i in range(n):
         y_tmp[i] = y[i] + h * A21 * k[0, i]
-    rhs(dim, y_tmp, k[1], l0, two_over_g, pr_method, ws)
+    rhs(dim, y_tmp, f_stage, l0, two_over_g, pr_method, ws)
+    store_row(f_stage, k, 1)
     for i in range(n):
         y_tmp[i] = y[i] + h * (A31 * k[0, i] + A32 * k[1, i])
-    rhs(dim, y_tmp, k[2], l0, two_over_g, pr_method, ws)
+    rhs(dim, y_tmp, f_stage, l0, two_over_g, pr_method, ws)
+    store_row(f_stage, k, 2)
     for i in range(n):
         y_tmp[i] = y[i] + h * (A41 * k[0, i] + A42 * k[1, i] + A43 * k[2, i])
-    rhs(dim, y_tmp, k[3], l0, two_over_g, pr_method, ws)
+    rhs(dim, y_tmp, f_stage, l0, two_over_g, pr_method, ws)
+    store_row(f_stage, k, 3)
     for i in range(n):
         y_tmp[i] = y[i] + h * (A51 * k[0, i] + A52 * k[1, i] + A53 * k[2, i] + A54 * k[3, i])
-    rhs(dim, y_tmp, k[4], l0, two_over_g, pr_method, ws)
+    rhs(dim, y_tmp, f_stage, l0, two_over_g, pr_method, ws)
+    store_row(f_stage, k, 4)
     for i in range(n):
         y_tmp[i] = y[i] + h * (
             A61 * k[0, i] + A62 * k[1, i] + A63 * k[2, i] + A64 * k[3, i] + A65 * k[4, i]
         )
-    rhs(dim, y_tmp, k[5], l0, two_over_g, pr_method, ws)
+    rhs(dim, y_tmp, f_stage, l0, two_over_g, pr_method, ws)
+    store_row(f_stage, k, 5)
     for i in range(n):
         y_new[i] = y[i] + h * (
             B1 * k[0, i] + B3 * k[2, i] + B4 * k[3, i] + B5 * k[4, i] + B6 * k[5, i]
         )
-    rhs(dim, y_new, k[6], l0, two_over_g, pr_method, ws)
+    rhs(dim, y_new, f_stage, l0, two_over_g, pr_method, ws)
+    store_row(f_stage, k, 6)
     for i in range(n):
         y_tmp[i] = h * (
             E1 * k[0, i] + E3 * k[2, i] + E4 * k[3, i] + E5 * k[4, i] + E6 * k[5, i]
@@ -133,19 +155,18 @@ def dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, rtol,
 
 
 @jit
-def dense_output(s, h, y, k, out):
-    """Fourth-order continuous extension at ``t + s h``, 0 <= s <= 1, of the last step."""
-    n = y.shape[0]
-    s2 = s * s
-    s3 = s2 * s
-    s4 = s3 * s
-    for i in range(n):
-        acc = 0.0
-        for j in range(N_STAGES):
-            acc += k[j, i] * (
-                DENSE_P[j, 0] * s + DENSE_P[j, 1] * s2 + DENSE_P[j, 2] * s3 + DENSE_P[j, 3] * s4
-            )
-        out[i] = y[i] + h * acc
+def dopri5_dense(k, dense):
+    """Continuous-extension coefficients (:mod:`.dense` form) from an accepted step's stages.
+
+    ``dense[m] = sum_j P[j, m] k[j]`` with Shampine's ``P`` (:data:`DENSE_P`); float64[4, n].
+    """
+    n = k.shape[1]
+    for m in range(4):
+        for i in range(n):
+            acc = 0.0
+            for j in range(N_STAGES):
+                acc += DENSE_P[j, m] * k[j, i]
+            dense[m, i] = acc
 
 
 @jit
@@ -213,15 +234,33 @@ def retry_step_size(h, err):
 
 
 @jit
-def attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, t, t_end, h, h_max,
-                 h_fixed, rtol, atol, control, counts):
+def clip_step(t, t_end, h, h_max):
+    """Cap a proposed step by ``h_max`` and stretch it onto ``t_end`` when within rounding.
+
+    Returns ``(h, last)``; ``last`` is True when the step ends exactly at ``t_end``.
+    """
+    h = min(h, h_max)
+    if t + h >= t_end - 64.0 * _EPS * max(abs(t_end), 1.0):
+        return t_end - t, True
+    return h, False
+
+
+@jit
+def step_underflows(t, h):
+    """True when ``t + h`` cannot be told from ``t`` (or h is NaN): the step size collapsed."""
+    return not h > 16.0 * _EPS * max(abs(t), 1.0)
+
+
+@jit(inline="always")
+def attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, f_stage, t, t_end, h,
+                 h_max, h_fixed, rtol, atol, control, counts):
     """Try one step of proposed size h from (t, y), with step-size control.
 
     Parameters
     ----------
     dim, l0, two_over_g, pr_method, ws
         Model arguments.
-    y, k, y_new, y_tmp
+    y, k, y_new, y_tmp, f_stage
         As in :func:`dopri5_step` (``k[0]`` = f(y) on entry).
     t, t_end : float
         Current and final time; a step that would end within rounding of ``t_end`` is
@@ -245,14 +284,11 @@ def attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, t, t_en
     last : bool
         The step ends at ``t_end``.
     """
-    h = min(h, h_max)
-    last = False
-    if t + h >= t_end - 64.0 * _EPS * max(abs(t_end), 1.0):
-        h = t_end - t
-        last = True
-    if not h > 16.0 * _EPS * max(abs(t), 1.0):  # also catches a NaN step
+    h, last = clip_step(t, t_end, h, h_max)
+    if step_underflows(t, h):
         return (STATUS_NON_FINITE if control[2] != 0.0 else STATUS_STEP_UNDERFLOW), h, h, last
-    err = dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, rtol, atol)
+    err = dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, f_stage, rtol,
+                      atol)
     counts[2] += 6
     # A non-finite state is a failure; an overflowing error norm is merely a rejection.
     finite = all_finite(y_new)

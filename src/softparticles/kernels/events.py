@@ -13,26 +13,12 @@ from __future__ import annotations
 import math
 
 from .._jit import jit
-from .dopri5 import DENSE_P, N_STAGES, dense_output
+from .dense import dense_eval, dense_rate
 from .tracking import eig_log_shape, unwrap_angle
 
 # Root-finding tolerance on the step fraction s, and iteration cap.
 S_TOL = 1e-10
 MAX_ITER = 60
-
-
-@jit
-def dense_derivative(s, k, out):
-    """``dy/dt`` of the continuous extension at fraction s of the last step."""
-    n = out.shape[0]
-    s2 = s * s
-    s3 = s2 * s
-    for i in range(n):
-        acc = 0.0
-        for j in range(N_STAGES):
-            acc += k[j, i] * (DENSE_P[j, 0] + 2.0 * DENSE_P[j, 1] * s + 3.0 * DENSE_P[j, 2] * s2
-                              + 4.0 * DENSE_P[j, 3] * s3)
-        out[i] = acc
 
 
 @jit
@@ -122,10 +108,10 @@ def theta_rate_from_eig(dim, q, mu, ydot, e_ref, theta_ref, m):
 
 
 @jit
-def theta_on_step(dim, s, h, y, k, e_ref, theta_ref, y_tmp, yd_tmp, m, q, mu):
+def theta_on_step(dim, s, h, y, dense, e_ref, theta_ref, y_tmp, yd_tmp, m, q, mu):
     """``theta`` and ``d theta/dt`` at fraction s of the last step (dense output)."""
-    dense_output(s, h, y, k, y_tmp)
-    dense_derivative(s, k, yd_tmp)
+    dense_eval(s, h, y, dense, y_tmp)
+    dense_rate(s, dense, yd_tmp)
     return theta_and_rate(dim, y_tmp, yd_tmp, e_ref, theta_ref, m, q, mu)
 
 
@@ -135,7 +121,7 @@ _THETA_RATE = 1
 
 
 @jit
-def _locate(kind, dim, level, h, y, k, e_ref, theta0, theta1, f0, f1, y_tmp, yd_tmp, m, q, mu):
+def _locate(kind, dim, level, h, y, dense, e_ref, theta0, theta1, f0, f1, y_tmp, yd_tmp, m, q, mu):
     """Illinois (modified regula falsi) on the step's dense output; returns (s, theta at s).
 
     ``kind`` selects the function: ``theta(s) - level`` or ``d theta/dt (s)``; ``f0``, ``f1``
@@ -152,7 +138,7 @@ def _locate(kind, dim, level, h, y, k, e_ref, theta0, theta1, f0, f1, y_tmp, yd_
         s = (s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (s_lo + s_hi)
         if not s_lo < s < s_hi:
             s = 0.5 * (s_lo + s_hi)
-        th, rate = theta_on_step(dim, s, h, y, k, e_ref, theta0 + s * (theta1 - theta0), y_tmp,
+        th, rate = theta_on_step(dim, s, h, y, dense, e_ref, theta0 + s * (theta1 - theta0), y_tmp,
                                  yd_tmp, m, q, mu)
         f = th - level if kind == _THETA_LEVEL else rate
         if f == 0.0 or s_hi - s_lo < S_TOL:
@@ -173,15 +159,15 @@ def _locate(kind, dim, level, h, y, k, e_ref, theta0, theta1, f0, f1, y_tmp, yd_
 
 
 @jit
-def locate_theta_level(dim, level, h, y, k, e_ref, theta0, theta1, y_tmp, yd_tmp, m, q, mu):
+def locate_theta_level(dim, level, h, y, dense, e_ref, theta0, theta1, y_tmp, yd_tmp, m, q, mu):
     """Step fraction where theta crosses ``level`` (theta0, theta1 bracket it)."""
-    s, _ = _locate(_THETA_LEVEL, dim, level, h, y, k, e_ref, theta0, theta1, theta0 - level,
+    s, _ = _locate(_THETA_LEVEL, dim, level, h, y, dense, e_ref, theta0, theta1, theta0 - level,
                    theta1 - level, y_tmp, yd_tmp, m, q, mu)
     return s
 
 
 @jit
-def locate_theta_maximum(dim, h, y, k, e_ref, theta0, rate0, rate1, y_tmp, yd_tmp, m, q, mu):
+def locate_theta_maximum(dim, h, y, dense, e_ref, theta0, rate0, rate1, y_tmp, yd_tmp, m, q, mu):
     """Step fraction where ``d theta/dt`` changes sign (rate0 > 0 >= rate1); returns (s, theta)."""
-    return _locate(_THETA_RATE, dim, 0.0, h, y, k, e_ref, theta0, theta0, rate0, rate1, y_tmp,
+    return _locate(_THETA_RATE, dim, 0.0, h, y, dense, e_ref, theta0, theta0, rate0, rate1, y_tmp,
                    yd_tmp, m, q, mu)

@@ -76,6 +76,21 @@ def eigh3(m, w, v):
 
 
 @jit
+def copy_vector(src, dst):
+    """``dst[:] = src`` elementwise (a slice assignment would build and refcount views)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@jit
+def copy_matrix(src, dst):
+    """``dst[:, :] = src`` elementwise, for 2-D arrays."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@jit
 def to_frame(q, m, out, n):
     """``out = Q^T M Q`` on the leading n x n block (components of M in the frame Q)."""
     for i in range(n):

@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from .._jit import jit
-from .dopri5 import dense_output
+from .dense import dense_eval
 from .linalg import eigh3_fast
 from .model import principal_frame_2d, unpack_sym3
 
@@ -280,14 +280,15 @@ def _turn_quality(dim, e_from, mu_from, e_to, mu_to):
 
 
 @jit
-def follow_labels(dim, h, y, k, s_from, s_to, e, mu_lab, established, q_to, mu_to, theta, tws):
+def follow_labels(dim, h, y, dense, s_from, s_to, e, mu_lab, established, q_to, mu_to, theta, tws):
     """Carry the labelled frame from ``t + s_from h`` to ``t + s_to h`` within an accepted step.
 
     Parameters
     ----------
     dim : int
     h : float
-        Step size; ``y`` and ``k`` are the step's start state and stages (dense output).
+        Step size; ``y`` is the step's start state, ``dense`` its continuous extension
+        (:mod:`.dense`).
     s_from, s_to : float
         Fractions of the step, ``s_from < s_to <= 1``.
     e, mu_lab : float64[3, 3], float64[3]
@@ -317,7 +318,7 @@ def follow_labels(dim, h, y, k, s_from, s_to, e, mu_lab, established, q_to, mu_t
         if s_hi == s_to:
             match_frame(dim, e, mu_lab, established, q_to, mu_to, e_try, mu_try)
         else:
-            dense_output(s_hi, h, y, k, y_mid)
+            dense_eval(s_hi, h, y, dense, y_mid)
             eig_log_shape(dim, y_mid, m, q_mid, mu_mid)
             match_frame(dim, e, mu_lab, established, q_mid, mu_mid, e_try, mu_try)
         if (_turn_quality(dim, e, mu_lab, e_try, mu_try) >= MIN_OVERLAP

@@ -2,23 +2,29 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from .._jit import jit
+from .dense import N_DENSE, dense_eval
 from .dopri5 import (
     STATUS_MAX_STEPS,
     STATUS_NON_FINITE,
     STATUS_SUCCESS,
     STEP_ACCEPTED,
     STEP_REJECTED,
+    STEPPER_DOPRI5,
+    STEPPER_RODAS4,
     all_finite,
     attempt_step,
-    dense_output,
+    dopri5_dense,
     initial_step,
     new_controller,
+    store_row,
 )
-from .linalg import from_frame
+from .linalg import copy_matrix, copy_vector, from_frame
 from .model import new_workspace, rhs, unpack_sym2, unpack_sym3
+from .rosenbrock import attempt_rodas_step, new_rodas_controller, new_rosenbrock_workspace
 from .tracking import follow_labels, new_tracking_workspace, start_labels
 
 
@@ -53,7 +59,8 @@ def _record(dim, ws, y_at, e_row, mu_row, theta, row, y_out, frame_out, mu_out, 
 
 @jit
 def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rtol, atol, h_max,
-                         max_steps, h_fixed, y_out, frame_out, mu_out, xi_out, theta_out, stats):
+                         max_steps, h_fixed, y_out, frame_out, mu_out, xi_out, theta_out, stats,
+                         stepper=STEPPER_DOPRI5):
     """Integrate from t = 0 to ``t_out[-1]`` and fill one output row per time in ``t_out``.
 
     Parameters
@@ -82,12 +89,15 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
         Outputs; rows after a failure are left untouched.
     stats : int64[4]
         Output ``(accepted steps, rejected steps, RHS evaluations, rows written)``.
+    stepper : int
+        ``STEPPER_DOPRI5`` or ``STEPPER_RODAS4`` (:mod:`softparticles.kernels.dopri5`).
 
     Returns
     -------
     int
         Status code (``STATUS_*`` in :mod:`softparticles.kernels.dopri5`).
     """
+    numba.literally(dim)  # one specialisation per dimension (see batch._run_batch_kernel)
     n = y0.shape[0]
     n_out = t_out.shape[0]
     ws = new_workspace()
@@ -96,6 +106,8 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
     y_new = np.empty(n)
     y_tmp = np.empty(n)
     f_tmp = np.empty(n)
+    f_new = np.empty(n)
+    dense = np.empty((N_DENSE, n))
     e = e0.copy()
     mu_lab = mu0.copy()
     e_tmp = np.empty((3, 3))
@@ -103,8 +115,13 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
     q_save = np.empty((3, 3))
     mu_save = np.empty(3)
     tws = new_tracking_workspace()
+    stiff = stepper == STEPPER_RODAS4
+    rws = new_rosenbrock_workspace(n)
+    rcontrol = new_rodas_controller()
+    f_cur = np.empty(n)  # f(y), the first stage of both steppers
 
-    rhs(dim, y, k[0], l0, two_over_g, pr_method, ws)
+    rhs(dim, y, f_cur, l0, two_over_g, pr_method, ws)
+    store_row(f_cur, k, 0)
     established = np.zeros(3, dtype=np.int64)
     theta = np.array([start_labels(dim, e, mu_lab, established, ws[0], ws[1], e_tmp, mu_tmp)])
 
@@ -121,7 +138,7 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
     if h_fixed > 0.0:
         h = h_fixed
     else:
-        h = initial_step(dim, l0, two_over_g, pr_method, ws, y, k[0], t_end, rtol, atol, y_tmp,
+        h = initial_step(dim, l0, two_over_g, pr_method, ws, y, f_cur, t_end, rtol, atol, y_tmp,
                          f_tmp)
         counts[2] += 1
     status = STATUS_SUCCESS
@@ -129,9 +146,14 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
         if counts[0] + counts[1] >= max_steps:
             status = STATUS_MAX_STEPS
             break
-        code, h, h_next, last = attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new,
-                                             y_tmp, t, t_end, h, h_max, h_fixed, rtol, atol,
-                                             control, counts)
+        if stiff:
+            code, h, h_next, last = attempt_rodas_step(
+                dim, l0, two_over_g, pr_method, ws, y, f_cur, rws, y_new, f_new, dense, t, t_end,
+                h, h_max, h_fixed, rtol, atol, rcontrol, counts)
+        else:
+            code, h, h_next, last = attempt_step(dim, l0, two_over_g, pr_method, ws, y, k,
+                                                 y_new, y_tmp, f_new, t, t_end, h, h_max,
+                                                 h_fixed, rtol, atol, control, counts)
         if code == STEP_REJECTED:
             h = h_next
             continue
@@ -140,25 +162,28 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
             break
 
         t_new = t_end if last else t + h
-        q_save[:, :] = ws[0]
-        mu_save[:] = ws[1]
+        if not stiff:
+            dopri5_dense(k, dense)
+        copy_matrix(ws[0], q_save)
+        copy_vector(ws[1], mu_save)
         s_done = 0.0
         while i_out < n_out and t_out[i_out] <= t_new:
             s = min(1.0, (t_out[i_out] - t) / h)
-            dense_output(s, h, y, k, y_tmp)
+            dense_eval(s, h, y, dense, y_tmp)
             rhs(dim, y_tmp, f_tmp, l0, two_over_g, pr_method, ws)
             if s > s_done:
-                follow_labels(dim, h, y, k, s_done, s, e, mu_lab, established, ws[0], ws[1],
+                follow_labels(dim, h, y, dense, s_done, s, e, mu_lab, established, ws[0], ws[1],
                               theta, tws)
                 s_done = s
             _record(dim, ws, y_tmp, e, mu_lab, theta[0], i_out, y_out, frame_out, mu_out,
                     xi_out, theta_out)
             i_out += 1
         if s_done < 1.0:
-            follow_labels(dim, h, y, k, s_done, 1.0, e, mu_lab, established, q_save, mu_save,
+            follow_labels(dim, h, y, dense, s_done, 1.0, e, mu_lab, established, q_save, mu_save,
                           theta, tws)
-        y[:] = y_new
-        k[0, :] = k[6, :]
+        copy_vector(y_new, y)
+        copy_vector(f_new, f_cur)
+        store_row(f_new, k, 0)
         t = t_new
         h = h_next
 

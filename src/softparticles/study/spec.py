@@ -38,6 +38,8 @@ are errors, so a typo is never silently ignored. This example is a valid study o
     atol = 1e-9                   # > 0
     max_steps = 500000            # integer >= 1
     h_max = inf                   # largest step, > 0 (TOML inf; "inf" in JSON)
+    method = "auto"               # "dopri5", "rodas4" or "auto" (rodas4 where G < stiff_below_G)
+    stiff_below_G = 0.003         # >= 0: the G below which "auto" takes the stiff method
 
     [classification]              # defaults: softparticles.engine.CLASSIFICATION_DEFAULTS
     transient = 20.0              # >= 0 and < t_end: time skipped before the analysis window
@@ -258,6 +260,16 @@ def _h_max(value, name: str) -> float:
     return out
 
 
+def _method(value, name: str) -> str:
+    from ..engine import METHODS
+
+    if not isinstance(value, str) or value not in METHODS:
+        close = difflib.get_close_matches(str(value), METHODS, n=1, cutoff=0.5)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(f"{name}: expected one of {', '.join(METHODS)}, got {value!r}{hint}")
+    return value
+
+
 def _max_aspect(value, name: str) -> float:
     out = _positive(value, name)
     if not out > 1.0:
@@ -277,7 +289,8 @@ def _lam(value, name: str) -> float:
 AXIS_RULES = {"G": _positive, "aspect_b": _positive, "aspect_c": _positive,
               "theta0_deg": _finite, "phi0_deg": _finite, "psi0_deg": _finite, "lam": _lam}
 INTEGRATION_RULES = {"t_end": _positive, "rtol": _rtol, "atol": _positive,
-                     "max_steps": checks.positive_int, "h_max": _h_max}
+                     "max_steps": checks.positive_int, "h_max": _h_max, "method": _method,
+                     "stiff_below_G": _nonnegative}
 CLASSIFICATION_RULES = {"transient": _nonnegative, "periods": checks.positive_int,
                         "steady_tol": _positive, "steady_hold": _nonnegative,
                         "max_aspect": _max_aspect, "min_amplitude": _nonnegative,

@@ -1,0 +1,553 @@
+"""Stiff Rosenbrock stepper RODAS4 (order 4(3), 6 stages, stiffly accurate, L-stable).
+
+Method
+------
+Hairer & Wanner, *Solving ODEs II*, 2nd ed., sec. IV.7 and VI.4; the code ``rodas.f``
+(subroutines ``ROSCOR``/``ROCOE`` with ``METH = 1``). For the autonomous ``y' = f(y)`` with
+``J = f'(y0)`` and ``E = I / (gamma h) - J``, the stages (increments ``k_i``, not slopes) are::
+
+    E k_1 = f(y0)
+    E k_i = f(y0 + sum_{j<i} a_ij k_j) + sum_{j<i} (c_ij / h) k_j,   i = 2..6,
+
+with ``a_6j = a_5j`` and ``a_65 = 1``. Stiff accuracy: ``y0 + sum_j a_5j k_j + k_5`` is the
+embedded third-order solution (the argument of stage 6), and ``y1 = that + k_6``, so ``k_6`` is
+the local error estimate. One LU factorisation of ``E`` serves all six solves. The ``c_i``,
+``d_i`` (``gamma_i``) of ``ROCOE`` only enter non-autonomous problems and are not needed here.
+
+Coefficients: ``ROCOE``, ``METH = 1`` (Hairer & Wanner's RODAS4 set, ``gamma = 0.25``). They
+were read from a KPP adaptation of ``rodas.f`` (``SUBROUTINE ROCOE`` of ``ATMRODAS``) and
+checked digit for digit against ``Rodas4Tableau`` in OrdinaryDiffEq.jl
+(``src/tableaus/rosenbrock_tableaus.jl``, where ``h2j``, ``h3j`` are ``rodas.f``'s ``D2j``,
+``D3j``).
+
+Dense output
+------------
+``rodas.f`` (``CONTRO``) stores ``g2 = sum_{j<=5} D2j k_j`` and ``g3 = sum_{j<=5} D3j k_j``
+and evaluates the third-order continuous extension::
+
+    y(t + s h) = (1 - s) y0 + s (y1 + (1 - s) (g2 + s g3)),    0 <= s <= 1.
+
+Expanded in monomials, ``y(t + s h) = y0 + s (y1 - y0 + g2) + s^2 (g3 - g2) - s^3 g3``, so in
+the common convention of this package, ``y(t + s h) = y0 + h sum_{m=0..3} dense[m] s^(m+1)``::
+
+    dense[0] = (y1 - y0 + g2) / h,   dense[1] = (g3 - g2) / h,   dense[2] = -g3 / h,
+    dense[3] = 0.
+
+:func:`.dense.dense_eval` and :func:`.dense.dense_rate` evaluate it.
+
+Cost
+----
+A step costs ``n + 6`` right-hand-side evaluations (``n`` = 6 in 2-D, 12 in 3-D): ``n`` for the
+forward-difference Jacobian, 5 for stages 2-6 (stage 1 uses ``f0``, passed in) and 1 for
+``f(y1)``, which the caller needs as the next step's ``f0`` (first same as last) and as the
+derivative at the new point. After a rejected step the Jacobian at the same ``y0`` can be reused
+with :func:`rodas4_step_with_jacobian` (6 evaluations).
+
+All work arrays are passed in (:func:`new_rosenbrock_workspace`): a step allocates nothing,
+and the stage array is indexed elementwise (no row views, which cost refcounting in numba).
+
+Notes for the caller
+--------------------
+* From ``tau = 0`` the stress relaxes onto its slow manifold within a time ~G. A linearly
+  implicit step of size h >> G across that layer is inaccurate (the embedded estimate is then
+  ~1e5-1e6, so error control rejects it). Fixed large steps from ``tau = 0`` are therefore
+  wrong: the isotropic part ``tr tau`` is a neutral mode (driven by, but not feeding back into,
+  the rest), and its O(1) error from the first step is never damped.
+* The Jacobian's ``tr Psi`` projection (:func:`jacobian_fd`) assumes a traceless ``l0``, as
+  the model does.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import jit
+from .dopri5 import (
+    STATUS_NON_FINITE,
+    STATUS_STEP_UNDERFLOW,
+    STEP_ACCEPTED,
+    STEP_REJECTED,
+    all_finite,
+    clip_step,
+    error_norm,
+    step_underflows,
+)
+from .model import rhs
+
+_EPS = 2.220446049250313e-16
+_SQRT_EPS = 1.4901161193847656e-08
+
+N_STAGES = 6
+
+# RODAS4 (rodas.f, ROCOE, METH = 1).
+GAMMA = 0.25
+A21 = 1.544
+A31, A32 = 0.9466785280815826, 0.2557011698983284
+A41, A42, A43 = 3.314825187068521, 2.896124015972201, 0.9986419139977817
+A51, A52, A53, A54 = (
+    1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950
+)
+C21 = -5.6688
+C31, C32 = -2.430093356833875, -0.2063599157091915
+C41, C42, C43 = -0.1073529058151375, -9.594562251023355, -20.47028614809616
+C51, C52, C53, C54 = (
+    7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160
+)
+C61, C62, C63, C64, C65 = (
+    8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136,
+    -6.058818238834054,
+)
+# Dense output (rodas.f D21..D25, D31..D35).
+D21, D22, D23, D24, D25 = (
+    10.12623508344586, -7.487995877610167, -34.80091861555747, -7.992771707568823,
+    1.025137723295662,
+)
+D31, D32, D33, D34, D35 = (
+    -0.6762803392801253, 6.087714651680015, 16.43084320892478, 24.76722511418386,
+    -6.594389125716872,
+)
+
+# Step-size control (rodas.f defaults): 0.2 <= h_new / h <= 6, safety factor 0.9.
+SAFETY = 0.9
+FAC_MIN = 0.2
+FAC_MAX = 6.0
+ERR_ACC_FLOOR = 1e-2  # rodas.f: ERRACC = MAX(1.0D-2, ERR)
+# LU: a pivot below this multiple of eps * max|entry| counts as zero.
+SINGULAR_PIVOT_REL = 64.0
+
+
+@jit
+def new_rosenbrock_workspace(n):
+    """Scratch arrays for :func:`rodas4_step` on an n-dimensional state.
+
+    Returns
+    -------
+    tuple
+        ``(jac, lu, pivots, k, y_stage, f_stage, work)``: ``jac``, ``lu`` float64[n, n];
+        ``pivots`` int64[n]; ``k`` float64[6, n] (stage increments); ``y_stage``, ``f_stage``,
+        ``work`` float64[n]. After a step, ``jac`` holds the Jacobian at the step's start.
+    """
+    return (
+        np.zeros((n, n)),
+        np.zeros((n, n)),
+        np.zeros(n, dtype=np.int64),
+        np.zeros((N_STAGES, n)),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+    )
+
+
+@jit
+def jacobian_fd(dim, l0, two_over_g, pr_method, ws, y, f0, jac, y_tmp, f_tmp):
+    """Forward-difference Jacobian ``jac[i, j] = d f_i / d y_j`` at y.
+
+    Column j perturbs ``y_j`` by ``delta_j = sqrt(eps) * max(|y_j|, 1)``. Forward differences
+    err by ``~ delta |f''| / 2`` (truncation) plus ``~ eps |f| / delta`` (rounding), minimal at
+    ``delta ~ sqrt(eps |f| / |f''|)``. Every state component is dimensionless and O(1) in this
+    model (logs of squared semi-axes; stresses in units of viscosity x rate, O(1) also at small
+    G since ``P tau ~ D0`` then), so ``|f| / |f''| ~ max(|y_j|, 1)^2`` and the columns are
+    accurate to ``~ sqrt(eps) ~ 1e-8`` relative. A smaller floor (e.g. 1e-3 for the stress,
+    which starts at 0) would let rounding dominate (``eps / delta ~ 1e-5``). The Jacobian's
+    accuracy matters: RODAS4 is not a W-method, so an error E in J adds a local error
+    ``O(h^2 E f)``. The increment is rounded to one representable in ``y_j + delta``.
+
+    The rows of the ``Psi`` diagonal (the first ``dim`` components) are then projected onto
+    zero column sums, which the exact Jacobian has because ``tr Psi`` is conserved (see the
+    comment in the code); this keeps a step conserving ``log det A`` to rounding.
+
+    Parameters
+    ----------
+    dim, l0, two_over_g, pr_method, ws
+        Model arguments, see :func:`softparticles.kernels.model.rhs`.
+    y, f0 : float64[n]
+        State and ``f(y)``.
+    jac : float64[n, n]
+        Output.
+    y_tmp, f_tmp : float64[n]
+        Scratch.
+
+    Returns
+    -------
+    int
+        Right-hand-side evaluations used (n).
+    """
+    n = y.shape[0]
+    for i in range(n):
+        y_tmp[i] = y[i]
+    for j in range(n):
+        y_j = y[j]
+        y_tmp[j] = y_j + _SQRT_EPS * max(abs(y_j), 1.0)
+        delta = y_tmp[j] - y_j
+        rhs(dim, y_tmp, f_tmp, l0, two_over_g, pr_method, ws)
+        inv_delta = 1.0 / delta
+        for i in range(n):
+            jac[i, j] = (f_tmp[i] - f0[i]) * inv_delta
+        y_tmp[j] = y_j
+    # tr Psi (the first `dim` components) has d/dt tr Psi = 2 tr D = 0 for every state (l0 is
+    # traceless), so the exact Jacobian has zero column sums over those rows, and then a
+    # Rosenbrock step conserves tr Psi = log det A to rounding. The forward differences break
+    # this by rounding noise ~ eps |f| / delta ~ 1e-8 |f|, measured as a drift of log det A of
+    # ~1e-9 per step at G = 1e-3, h = 0.5 in 3-D. Projecting the noise out restores it.
+    for j in range(n):
+        col_sum = 0.0
+        for i in range(dim):
+            col_sum += jac[i, j]
+        col_mean = col_sum / dim
+        for i in range(dim):
+            jac[i, j] -= col_mean
+    return n
+
+
+@jit
+def lu_factor_small(a, pivots):
+    """In-place LU factorisation with partial pivoting, ``P a = L U`` (Doolittle).
+
+    Parameters
+    ----------
+    a : float64[n, n]
+        Matrix; overwritten by ``L`` (strictly below the diagonal, unit diagonal implied) and
+        ``U`` (on and above it). Meant for small n (<= 12): no blocking.
+    pivots : int64[n]
+        Output: row ``k`` was swapped with row ``pivots[k] >= k`` at elimination step k.
+
+    Returns
+    -------
+    int
+        0 on success; ``k + 1`` if the pivot of column k is non-finite or numerically zero
+        (``|pivot| <= 64 eps max|a_ij|``), in which case ``a`` is partly factored and must not
+        be used.
+    """
+    n = a.shape[0]
+    scale = 0.0
+    for i in range(n):
+        for j in range(n):
+            scale = max(scale, abs(a[i, j]))
+    tiny = SINGULAR_PIVOT_REL * _EPS * scale
+    for k in range(n):
+        p = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            v = abs(a[i, k])
+            if v > big:
+                big = v
+                p = i
+        pivots[k] = p
+        # `not big > tiny` also catches NaN (and the zero matrix, where tiny = 0).
+        if not big > tiny or not math.isfinite(big):
+            return k + 1
+        if p != k:
+            for j in range(n):
+                tmp = a[k, j]
+                a[k, j] = a[p, j]
+                a[p, j] = tmp
+        inv_pivot = 1.0 / a[k, k]
+        for i in range(k + 1, n):
+            m = a[i, k] * inv_pivot
+            a[i, k] = m
+            if m != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= m * a[k, j]
+    return 0
+
+
+@jit
+def lu_solve_small(lu, pivots, b):
+    """Solve ``a x = b`` in place (b becomes x) from :func:`lu_factor_small`'s output.
+
+    Parameters
+    ----------
+    lu : float64[n, n]
+        Factors from :func:`lu_factor_small` (which must have returned 0).
+    pivots : int64[n]
+        Row interchanges from :func:`lu_factor_small`.
+    b : float64[n]
+        Right-hand side on entry, solution on return.
+    """
+    n = lu.shape[0]
+    for k in range(n):
+        p = pivots[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(1, n):  # L y = P b, unit diagonal
+        acc = b[i]
+        for j in range(i):
+            acc -= lu[i, j] * b[j]
+        b[i] = acc
+    for i in range(n - 1, -1, -1):  # U x = y
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= lu[i, j] * b[j]
+        b[i] = acc / lu[i, i]
+
+
+@jit
+def rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol, atol, rws,
+                              y_new, f_new, dense):
+    """One RODAS4 step using the Jacobian already stored in ``rws[0]``.
+
+    Same as :func:`rodas4_step` without recomputing the Jacobian: after a rejected step from
+    the same y, call this with the smaller h (the Jacobian of the rejected attempt is still in
+    the workspace). Costs 6 right-hand-side evaluations (0 if the matrix is singular).
+
+    Returns
+    -------
+    err : float
+        Scaled RMS error estimate, ``inf`` on a singular matrix or a non-finite result.
+    n_rhs : int
+        Right-hand-side evaluations done.
+    """
+    jac, lu, pivots, k, y_stage, f_stage, work = rws
+    n = y.shape[0]
+    inv_gamma_h = 1.0 / (GAMMA * h)
+    for i in range(n):
+        for j in range(n):
+            lu[i, j] = -jac[i, j]
+        lu[i, i] += inv_gamma_h
+    if lu_factor_small(lu, pivots) != 0:
+        return math.inf, 0
+    inv_h = 1.0 / h
+
+    # Stage 1: E k1 = f(y0).
+    for i in range(n):
+        work[i] = f0[i]
+    lu_solve_small(lu, pivots, work)
+    for i in range(n):
+        k[0, i] = work[i]
+
+    # Stage 2.
+    for i in range(n):
+        y_stage[i] = y[i] + A21 * k[0, i]
+    rhs(dim, y_stage, f_stage, l0, two_over_g, pr_method, ws)
+    for i in range(n):
+        work[i] = f_stage[i] + inv_h * (C21 * k[0, i])
+    lu_solve_small(lu, pivots, work)
+    for i in range(n):
+        k[1, i] = work[i]
+
+    # Stage 3.
+    for i in range(n):
+        y_stage[i] = y[i] + A31 * k[0, i] + A32 * k[1, i]
+    rhs(dim, y_stage, f_stage, l0, two_over_g, pr_method, ws)
+    for i in range(n):
+        work[i] = f_stage[i] + inv_h * (C31 * k[0, i] + C32 * k[1, i])
+    lu_solve_small(lu, pivots, work)
+    for i in range(n):
+        k[2, i] = work[i]
+
+    # Stage 4.
+    for i in range(n):
+        y_stage[i] = y[i] + A41 * k[0, i] + A42 * k[1, i] + A43 * k[2, i]
+    rhs(dim, y_stage, f_stage, l0, two_over_g, pr_method, ws)
+    for i in range(n):
+        work[i] = f_stage[i] + inv_h * (C41 * k[0, i] + C42 * k[1, i] + C43 * k[2, i])
+    lu_solve_small(lu, pivots, work)
+    for i in range(n):
+        k[3, i] = work[i]
+
+    # Stage 5.
+    for i in range(n):
+        y_stage[i] = y[i] + A51 * k[0, i] + A52 * k[1, i] + A53 * k[2, i] + A54 * k[3, i]
+    rhs(dim, y_stage, f_stage, l0, two_over_g, pr_method, ws)
+    for i in range(n):
+        work[i] = f_stage[i] + inv_h * (
+            C51 * k[0, i] + C52 * k[1, i] + C53 * k[2, i] + C54 * k[3, i]
+        )
+    lu_solve_small(lu, pivots, work)
+    for i in range(n):
+        k[4, i] = work[i]
+
+    # Stage 6 at the embedded (third-order) solution y_stage + k5.
+    for i in range(n):
+        y_stage[i] += k[4, i]
+    rhs(dim, y_stage, f_stage, l0, two_over_g, pr_method, ws)
+    for i in range(n):
+        work[i] = f_stage[i] + inv_h * (
+            C61 * k[0, i] + C62 * k[1, i] + C63 * k[2, i] + C64 * k[3, i] + C65 * k[4, i]
+        )
+    lu_solve_small(lu, pivots, work)
+    for i in range(n):
+        k[5, i] = work[i]
+        y_new[i] = y_stage[i] + work[i]
+
+    # work = k6 = y_new - embedded solution: the error estimate.
+    err = error_norm(y, y_new, work, rtol, atol)
+
+    for i in range(n):
+        g2 = D21 * k[0, i] + D22 * k[1, i] + D23 * k[2, i] + D24 * k[3, i] + D25 * k[4, i]
+        g3 = D31 * k[0, i] + D32 * k[1, i] + D33 * k[2, i] + D34 * k[3, i] + D35 * k[4, i]
+        dense[0, i] = (y_new[i] - y[i] + g2) * inv_h
+        dense[1, i] = (g3 - g2) * inv_h
+        dense[2, i] = -g3 * inv_h
+        dense[3, i] = 0.0
+
+    rhs(dim, y_new, f_new, l0, two_over_g, pr_method, ws)
+    # A finite y_new with a huge scale can still give a finite err: check the state itself.
+    if not math.isfinite(err) or not all_finite(y_new) or not all_finite(f_new):
+        err = math.inf
+    return err, 6
+
+
+@jit
+def rodas4_step(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol, atol, rws, y_new, f_new,
+                dense):
+    """One RODAS4 step of size h from y; returns the scaled error norm and the RHS count.
+
+    Parameters
+    ----------
+    dim, l0, two_over_g, pr_method, ws
+        Model arguments, passed on to :func:`softparticles.kernels.model.rhs`.
+    y : float64[n]
+        State at the start of the step (n = 6 in 2-D, 12 in 3-D).
+    f0 : float64[n]
+        ``f(y)`` (the previous step's ``f_new``).
+    h : float
+        Step size (> 0).
+    rtol, atol : float
+        Tolerances of the error norm ``atol + rtol * max(|y|, |y_new|)`` (as DOPRI5's).
+    rws : tuple
+        From :func:`new_rosenbrock_workspace` (n); on return ``rws[0]`` holds ``f'(y)``.
+    y_new, f_new : float64[n]
+        Output: the fourth-order solution and ``f(y_new)``.
+    dense : float64[4, n]
+        Output: dense-output coefficients, ``y(t + s h) = y + h sum_m dense[m] s^(m+1)``.
+
+    Returns
+    -------
+    err : float
+        Scaled RMS norm of the embedded error estimate ``k_6``; accept the step if
+        ``err <= 1``. ``inf`` when ``I / (gamma h) - J`` is singular or a stage, ``y_new`` or
+        ``f_new`` is non-finite (outputs are then meaningless); never raises.
+    n_rhs : int
+        Right-hand-side evaluations done: ``n + 6`` (``n`` if the matrix is singular).
+    """
+    jac = rws[0]
+    y_tmp = rws[4]
+    f_tmp = rws[5]
+    n_jac = jacobian_fd(dim, l0, two_over_g, pr_method, ws, y, f0, jac, y_tmp, f_tmp)
+    err, n_stage = rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol,
+                                             atol, rws, y_new, f_new, dense)
+    return err, n_jac + n_stage
+
+
+@jit
+def new_rodas_controller():
+    """Fresh controller state, float64[5].
+
+    ``(h_acc, err_acc, rejected_last)`` for :func:`rodas_next_step` (``h_acc`` = 0: no accepted
+    step yet), then for :func:`attempt_rodas_step` ``non_finite_last`` and ``jacobian_current``
+    (1 while ``rws[0]`` holds the Jacobian at the current state, i.e. after a rejection).
+    """
+    return np.zeros(5)
+
+
+@jit
+def rodas_next_step(h, err, control):
+    """Step-size proposal after a RODAS4 step of size h with error norm err.
+
+    Hairer's ``rodas.f`` controller: the standard proposal for an order-4 error estimate,
+    ``h_new = h * clamp(0.9 err^(-1/4), 0.2, 6)``; after an accepted step (err <= 1) also
+    Gustafsson's predictive proposal (Hairer & Wanner II, sec. IV.8, eq. 8.21)
+    ``h (h / h_acc) 0.9 (err_acc / err^2)^(1/4)`` (same clamp), using the smaller of the two;
+    no growth right after a rejection. A non-finite err (singular matrix, non-finite stage)
+    gives ``0.2 h``.
+
+    Parameters
+    ----------
+    h : float
+        Size of the step just attempted.
+    err : float
+        Its error norm (:func:`rodas4_step`).
+    control : float64[3]
+        ``(h_acc, err_acc, rejected_last)`` from :func:`new_rodas_controller`, updated: the
+        last accepted step and its error (floored at 1e-2), and whether the last attempt was
+        rejected.
+
+    Returns
+    -------
+    float
+        Proposed size of the next attempt (the caller still caps it by h_max / t_end).
+    """
+    if not math.isfinite(err):
+        control[2] = 1.0
+        return h * FAC_MIN
+    e = max(err, 1e-10)  # err = 0: just take the largest growth
+    fac = min(FAC_MAX, max(FAC_MIN, SAFETY * e ** -0.25))
+    if err <= 1.0:
+        if control[0] > 0.0:
+            fac_pred = (h / control[0]) * SAFETY * (control[1] / (e * e)) ** 0.25
+            fac = min(fac, min(FAC_MAX, max(FAC_MIN, fac_pred)))
+        if control[2] != 0.0:
+            fac = min(fac, 1.0)
+        control[0] = h
+        control[1] = max(err, ERR_ACC_FLOOR)
+        control[2] = 0.0
+    else:
+        control[2] = 1.0
+    return h * fac
+
+
+@jit(inline="always")
+def attempt_rodas_step(dim, l0, two_over_g, pr_method, ws, y, f0, rws, y_new, f_new, dense, t,
+                       t_end, h, h_max, h_fixed, rtol, atol, control, counts):
+    """Try one RODAS4 step of proposed size h from (t, y), with step-size control.
+
+    The counterpart of :func:`.dopri5.attempt_step` (same return values and ``counts``): after
+    a rejection the retry from the same state reuses the Jacobian (6 instead of n + 6 RHS
+    evaluations).
+
+    Parameters
+    ----------
+    dim, l0, two_over_g, pr_method, ws
+        Model arguments.
+    y, f0 : float64[n]
+        State and ``f(y)``.
+    rws : tuple
+        :func:`new_rosenbrock_workspace`.
+    y_new, f_new : float64[n], dense : float64[4, n]
+        Outputs of :func:`rodas4_step`.
+    t, t_end, h, h_max, h_fixed, rtol, atol
+        As in :func:`.dopri5.attempt_step`.
+    control : float64[5]
+        :func:`new_rodas_controller`, updated.
+    counts : int64[3]
+        ``(accepted, rejected, RHS evaluations)``, updated.
+
+    Returns
+    -------
+    code : int
+        ``STEP_ACCEPTED``, ``STEP_REJECTED``, or a failure ``STATUS_*``.
+    h_used, h_next : float
+    last : bool
+    """
+    h, last = clip_step(t, t_end, h, h_max)
+    if step_underflows(t, h):
+        return (STATUS_NON_FINITE if control[3] != 0.0 else STATUS_STEP_UNDERFLOW), h, h, last
+    if control[4] != 0.0:
+        err, n_rhs = rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h,
+                                               rtol, atol, rws, y_new, f_new, dense)
+    else:
+        err, n_rhs = rodas4_step(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol, atol, rws,
+                                 y_new, f_new, dense)
+    counts[2] += n_rhs
+    finite = all_finite(y_new)
+    if h_fixed > 0.0:
+        control[4] = 0.0
+        if not finite:
+            return STATUS_NON_FINITE, h, h, last
+        counts[0] += 1
+        return STEP_ACCEPTED, h, h_fixed, last
+    h_next = rodas_next_step(h, err, control)
+    if not err <= 1.0:
+        counts[1] += 1
+        control[3] = 0.0 if finite else 1.0
+        control[4] = 1.0  # same y next attempt: keep the Jacobian
+        return STEP_REJECTED, h, h_next, last
+    counts[0] += 1
+    control[3] = 0.0
+    control[4] = 0.0
+    return STEP_ACCEPTED, h, h_next, last

@@ -1,0 +1,93 @@
+"""The stiff stepper as the engine and simulate use it: choice, agreement, cost, validation."""
+
+import numpy as np
+import pytest
+
+from softparticles import simulate
+from softparticles.engine import INTEGRATION_DEFAULTS, METHODS
+from softparticles.kernels.batch import METHOD_AUTO, METHOD_DOPRI5, METHOD_RODAS4
+from test_batch import run
+
+ROWS_2D = [
+    (0.002, 0.5, 1.0, 0.0, "shear", None),   # stiff, tumbling
+    (0.02, 0.3, 1.0, 45.0, "shear", None),
+    (0.3, 1.0, 1.0, 0.0, "shear", None),     # steady
+    (1.0, 0.5, 1.0, 0.0, "shear", None),
+]
+
+
+def test_method_codes_follow_the_engine_names():
+    assert (METHODS[METHOD_DOPRI5], METHODS[METHOD_RODAS4], METHODS[METHOD_AUTO]) == (
+        "dopri5", "rodas4", "auto")
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_both_steppers_classify_alike(dim):
+    rows = ROWS_2D if dim == 2 else [(g, ab, 0.7, th, flow, lam)
+                                     for g, ab, _, th, flow, lam in ROWS_2D[:3]]
+    t_end = 120.0 if dim == 2 else 60.0
+    explicit = run(rows, dim, method="dopri5", t_end=t_end)
+    stiff = run(rows, dim, method="rodas4", t_end=t_end)
+    assert (explicit.stepper == "dopri5").all() and (stiff.stepper == "rodas4").all()
+    assert (explicit.status == "ok").all() and (stiff.status == "ok").all()
+    assert list(explicit.regime) == list(stiff.regime)
+    # Two independent integrators agree on what the study reports, within the tolerance.
+    np.testing.assert_allclose(stiff.period, explicit.period, rtol=1e-5)
+    # Window means are time integrals by the trapezoid rule on the accepted steps, O(h^2): with
+    # each stepper's own steps they differ by up to ~1e-3 (measured 6e-4 for mu_int).
+    np.testing.assert_allclose(stiff.mu_int_mean, explicit.mu_int_mean, rtol=2e-3)
+    np.testing.assert_allclose(stiff.omega1_mean, explicit.omega1_mean, rtol=2e-3)
+
+
+def test_window_means_converge_with_the_step():
+    # The trapezoid error of the window means shrinks as h^2 whatever the stepper: with
+    # h_max = 0.02 both steppers agree to ~1e-8 (the ~6e-4 of their natural steps is the rule).
+    rows = [ROWS_2D[3]]
+    explicit = run(rows, 2, method="dopri5", t_end=120.0, h_max=0.02)
+    stiff = run(rows, 2, method="rodas4", t_end=120.0, h_max=0.02)
+    assert explicit.regime[0] == stiff.regime[0] == "trembling"
+    assert stiff.mu_int_mean[0] == pytest.approx(explicit.mu_int_mean[0], rel=1e-6)
+    assert stiff.N1_mean[0] == pytest.approx(explicit.N1_mean[0], rel=1e-6)
+
+
+def test_auto_takes_the_stiff_stepper_below_the_threshold():
+    df = run(ROWS_2D, 2, t_end=40.0, stiff_below_G=0.05)
+    assert list(df.stepper) == ["rodas4", "rodas4", "dopri5", "dopri5"]
+    default = run(ROWS_2D, 2, t_end=40.0)
+    threshold = INTEGRATION_DEFAULTS["stiff_below_G"]
+    assert list(default.stepper) == ["rodas4" if g < threshold else "dopri5"
+                                     for g, *_ in ROWS_2D]
+
+
+def test_stiff_stepper_is_cheaper_where_the_explicit_one_is_stability_bound():
+    # G = 1e-3: DOPRI5's step is limited to ~1.5 G by stability, RODAS4's only by accuracy.
+    rows = [(1e-3, 0.5, 1.0, 0.0, "shear", None)]
+    explicit = run(rows, 2, method="dopri5", t_end=60.0, early_stop=False)
+    stiff = run(rows, 2, method="rodas4", t_end=60.0, early_stop=False)
+    assert stiff.n_rhs[0] < 0.5 * explicit.n_rhs[0], (stiff.n_rhs[0], explicit.n_rhs[0])
+    assert stiff.period[0] == pytest.approx(explicit.period[0], rel=1e-5)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_simulate_trajectories_agree(dim):
+    axes = (2.0, 1.0) if dim == 2 else (2.0, 1.0, 0.5)
+    kw = dict(dim=dim, axes=axes, orientation=(0.3,) if dim == 2 else (0.3, 0.2, 0.1),
+              t_end=15.0, n_out=31, rtol=1e-9, atol=1e-11)
+    explicit = simulate(0.05, method="dopri5", **kw)
+    stiff = simulate(0.05, method="rodas4", **kw)
+    assert explicit.attrs["method"] == "dopri5" and stiff.attrs["method"] == "rodas4"
+    for col in ("a", "b", "theta", "tau_11", "mu_int"):
+        np.testing.assert_allclose(stiff[col], explicit[col], rtol=1e-6, atol=1e-7)
+    # The continuous extension of RODAS4 gives the output rows: volume stays conserved.
+    prod = stiff.a * stiff.b * (stiff.c if dim == 3 else 1.0)
+    np.testing.assert_allclose(prod, prod[0], rtol=1e-12)
+
+
+def test_simulate_auto_and_bad_input():
+    assert simulate(1e-3, t_end=1.0, n_out=2).attrs["method"] == "rodas4"
+    assert simulate(0.1, t_end=1.0, n_out=2).attrs["method"] == "dopri5"
+    assert simulate(0.1, t_end=1.0, n_out=2, stiff_below_G=1.0).attrs["method"] == "rodas4"
+    with pytest.raises(ValueError, match=r"^method: expected one of dopri5, rodas4, auto"):
+        simulate(0.1, method="rk4")
+    with pytest.raises(ValueError, match=r"^stiff_below_G: must be >= 0"):
+        simulate(0.1, stiff_below_G=-1.0)
