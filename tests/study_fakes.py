@@ -5,7 +5,7 @@ import copy
 import numpy as np
 import pandas as pd
 
-from softparticles.engine import SUMMARY_COLUMNS
+from softparticles.engine import SUMMARY_COLUMNS, stiff_threshold
 
 CALLS = []  # (first case_id, number of cases) of every call, for tests that count calls
 
@@ -30,7 +30,8 @@ def fake_evaluate(cases, dim, integration, classification, threads=None):
         elif name == "status":
             out[name] = np.full(n, "ok", dtype=object)
         elif name == "stepper":
-            out[name] = np.where(g < integration["stiff_below_G"], "rodas4", "dopri5")
+            threshold = stiff_threshold(integration["stiff_below_G"], dim)
+            out[name] = np.where(g < threshold, "rodas4", "dopri5")
         elif dtype == "bool":
             out[name] = ids % 2 == 0
         elif dtype == "int64":

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from softparticles import simulate
-from softparticles.engine import INTEGRATION_DEFAULTS, METHODS
+from softparticles.engine import METHODS, STIFF_BELOW_G
 from softparticles.kernels.batch import METHOD_AUTO, METHOD_DOPRI5, METHOD_RODAS4
 from test_batch import run
 
@@ -54,7 +54,7 @@ def test_auto_takes_the_stiff_stepper_below_the_threshold():
     df = run(ROWS_2D, 2, t_end=40.0, stiff_below_G=0.05)
     assert list(df.stepper) == ["rodas4", "rodas4", "dopri5", "dopri5"]
     default = run(ROWS_2D, 2, t_end=40.0)
-    threshold = INTEGRATION_DEFAULTS["stiff_below_G"]
+    threshold = STIFF_BELOW_G[2]
     assert list(default.stepper) == ["rodas4" if g < threshold else "dopri5"
                                      for g, *_ in ROWS_2D]
 
@@ -84,8 +84,10 @@ def test_simulate_trajectories_agree(dim):
 
 
 def test_simulate_auto_and_bad_input():
-    assert simulate(1e-3, t_end=1.0, n_out=2).attrs["method"] == "rodas4"
-    assert simulate(0.1, t_end=1.0, n_out=2).attrs["method"] == "dopri5"
+    for dim in (2, 3):
+        below, above = 0.9 * STIFF_BELOW_G[dim], 1.1 * STIFF_BELOW_G[dim]
+        assert simulate(below, t_end=1.0, n_out=2, dim=dim).attrs["method"] == "rodas4"
+        assert simulate(above, t_end=1.0, n_out=2, dim=dim).attrs["method"] == "dopri5"
     assert simulate(0.1, t_end=1.0, n_out=2, stiff_below_G=1.0).attrs["method"] == "rodas4"
     with pytest.raises(ValueError, match=r"^method: expected one of dopri5, rodas4, auto"):
         simulate(0.1, method="rk4")

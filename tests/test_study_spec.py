@@ -8,7 +8,12 @@ import pandas as pd
 import pytest
 
 import study_fakes
-from softparticles.engine import CASE_COLUMNS, CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS
+from softparticles.engine import (
+    CASE_COLUMNS,
+    CLASSIFICATION_DEFAULTS,
+    INTEGRATION_DEFAULTS,
+    STIFF_BELOW_G,
+)
 from softparticles.study import sampling
 from softparticles.study import spec as spec_module
 from softparticles.study.spec import (
@@ -34,7 +39,8 @@ def with_changes(changes, base=BASE):
 
 def test_defaults_are_filled_in():
     spec = validate(BASE)
-    assert spec["integration"] == INTEGRATION_DEFAULTS
+    # stiff_below_G: the dimension's default, stored explicitly (it selects the stepper).
+    assert spec["integration"] == {**INTEGRATION_DEFAULTS, "stiff_below_G": STIFF_BELOW_G[2]}
     assert spec["classification"] == CLASSIFICATION_DEFAULTS
     assert spec["sampling"] == {"method": "grid"}
     assert spec["output"] == {"chunk_size": 0}
@@ -43,6 +49,7 @@ def test_defaults_are_filled_in():
     assert "aspect_c" not in params and "lam" not in params  # 2-D, no mixed flow
     spec3 = validate(with_changes({"study.dim": 3}))
     assert spec3["parameters"]["aspect_c"] == [1.0] and spec3["parameters"]["psi0_deg"] == [0.0]
+    assert spec3["integration"]["stiff_below_G"] == STIFF_BELOW_G[3]
 
 
 def test_every_setting_has_a_rule():
@@ -55,7 +62,8 @@ def test_documented_defaults_match_the_engine():
     for section, defaults in (("integration", INTEGRATION_DEFAULTS),
                               ("classification", CLASSIFICATION_DEFAULTS)):
         block = re.search(rf"^ *\[{section}\].*?\n\n", doc, re.S | re.M).group(0)
-        assert tomllib.loads(block.replace("    ", ""))[section] == defaults
+        documented = tomllib.loads(block.replace("    ", ""))[section]
+        assert documented == {k: v for k, v in defaults.items() if v is not None}
 
 
 def test_documented_example_is_a_valid_study():

@@ -116,7 +116,8 @@ def simulate(
         Rosenbrock, for the stiff stress relaxation at small G) or ``"auto"``: rodas4 when
         ``G < stiff_below_G``, else dopri5 — the same rule as the batch engine.
     stiff_below_G : float, optional
-        Threshold of ``"auto"``; default ``softparticles.engine.INTEGRATION_DEFAULTS``.
+        Threshold of ``"auto"``; by default ``softparticles.engine.STIFF_BELOW_G[dim]`` (0.015
+        in 2-D, 0.003 in 3-D: the measured break-even of the two steppers).
 
     Returns
     -------
@@ -125,7 +126,7 @@ def simulate(
         ``attrs`` holds ``status``, ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
         ``velocity_gradient``, ``method`` (the stepper used).
     """
-    from .engine import INTEGRATION_DEFAULTS, METHODS
+    from .engine import METHODS, stiff_threshold
     from .kernels.dopri5 import STATUS_NAMES, STEPPER_DOPRI5, STEPPER_RODAS4
     from .kernels.trajectory import integrate_trajectory  # compiled on first use
 
@@ -150,9 +151,9 @@ def simulate(
         )
     if method not in METHODS:
         raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
-    if stiff_below_G is None:
-        stiff_below_G = INTEGRATION_DEFAULTS["stiff_below_G"]
-    stiff_below_G = checks.nonnegative_float(stiff_below_G, "stiff_below_G")
+    if stiff_below_G is not None:
+        stiff_below_G = checks.nonnegative_float(stiff_below_G, "stiff_below_G")
+    stiff_below_G = stiff_threshold(stiff_below_G, dim)
     if method == "auto":
         method = "rodas4" if G < stiff_below_G else "dopri5"
     stepper = STEPPER_RODAS4 if method == "rodas4" else STEPPER_DOPRI5

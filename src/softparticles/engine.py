@@ -80,7 +80,10 @@ SUMMARY_COLUMNS = (
 
 #: Integration settings and their defaults.
 INTEGRATION_DEFAULTS = {"t_end": 200.0, "rtol": 1e-6, "atol": 1e-9, "max_steps": 500_000,
-                        "h_max": float("inf"), "method": "auto", "stiff_below_G": 0.003}
+                        "h_max": float("inf"), "method": "auto", "stiff_below_G": None}
+#: Default of ``stiff_below_G`` (None) by dimension: the measured break-even G of the two
+#: steppers at rtol 1e-6 (benchmarks/README.md); a 2-D RHS is cheap, so RODAS4's Jacobian is.
+STIFF_BELOW_G = {2: 0.015, 3: 0.003}
 #: Values of ``integration.method``: explicit Dormand-Prince 5(4), the Rosenbrock method RODAS4
 #: (L-stable, for the stiff stress relaxation at small G), or RODAS4 for the cases with
 #: ``G < stiff_below_G`` and Dormand-Prince for the others.
@@ -128,12 +131,12 @@ def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classificat
     for i in range(3):
         for j in range(3):
             l0[:, i, j] = cases[f"L0_{i + 1}{j + 1}"].to_numpy(np.float64)
-    settings = settings_vector(integration, classification)
+    settings = settings_vector(integration, classification, dim)
     floats, ints = run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads)
     return summary_frame(cases, floats, ints)
 
 
-def settings_vector(integration: dict, classification: dict) -> np.ndarray:
+def settings_vector(integration: dict, classification: dict, dim: int) -> np.ndarray:
     """Pack the settings in the order the batch kernel reads them (see ``kernels/batch.py``)."""
     return np.array([
         float(integration["t_end"]), float(integration["rtol"]), float(integration["atol"]),
@@ -143,8 +146,13 @@ def settings_vector(integration: dict, classification: dict) -> np.ndarray:
         float(classification["max_aspect"]), float(classification["min_amplitude"]),
         1.0 if classification["early_stop"] else 0.0,
         float(METHODS.index(integration.get("method", "auto"))),
-        float(integration.get("stiff_below_G", INTEGRATION_DEFAULTS["stiff_below_G"])),
+        float(stiff_threshold(integration.get("stiff_below_G"), dim)),
     ])
+
+
+def stiff_threshold(value, dim: int) -> float:
+    """``stiff_below_G`` as given, or the dimension's default when None."""
+    return STIFF_BELOW_G[dim] if value is None else float(value)
 
 
 def summary_frame(cases: pd.DataFrame, floats: np.ndarray, ints: np.ndarray) -> pd.DataFrame:

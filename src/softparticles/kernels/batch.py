@@ -149,10 +149,8 @@ def initial_case_state(dim, aspect_b, aspect_c, theta, phi, psi, y0, e0, mu0):
 
 
 @jit
-def _signals(dim, ws, y, e, mu_lab, theta, d0_12, sig, tau, xi):
-    """Signals at a state whose RHS has just been evaluated in ``ws``."""
-    q = ws[0]
-    d_p = ws[2]
+def _signals(dim, q, d_p, y, mu_lab, theta, d0_12, sig, tau, xi):
+    """Signals at a state whose RHS has just been evaluated (principal axes q, D^p there)."""
     from_frame(q, d_p, xi, 3)  # D^p in the lab frame
     for r in range(3):
         for c in range(3):
@@ -284,6 +282,8 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
 
     n = 6 if dim == 2 else 12
     ws = new_workspace()
+    # Bound once: taking them from the tuple inside the loop would cost refcounting per step.
+    q_rhs, mu_rhs, dp_rhs = ws[0], ws[1], ws[2]
     tws = new_tracking_workspace()
     k = np.empty((7, n))
     y = np.empty(n)
@@ -330,9 +330,9 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     rhs(dim, y, f_cur, l0, two_over_g, 0, ws)
     store_row(f_cur, k, 0)
     established = np.zeros(3, dtype=np.int64)
-    theta[0] = start_labels(dim, e, mu_lab, established, ws[0], ws[1], e_tmp, mu_tmp)
-    _signals(dim, ws, y, e, mu_lab, theta[0], d0_12, sig_prev, tau, xi)
-    _, rate_prev = theta_rate_from_eig(dim, ws[0], ws[1], f_cur, e, theta[0], m3)
+    theta[0] = start_labels(dim, e, mu_lab, established, q_rhs, mu_rhs, e_tmp, mu_tmp)
+    _signals(dim, q_rhs, dp_rhs, y, mu_lab, theta[0], d0_12, sig_prev, tau, xi)
+    _, rate_prev = theta_rate_from_eig(dim, q_rhs, mu_rhs, f_cur, e, theta[0], m3)
     lnasp_max = sig_prev[S_LNASP]
     # Until the final window opens, its checkpoint is t = 0 (a case may stop before).
     cp_theta[0] = sig_prev[S_THETA]
@@ -380,13 +380,13 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
             dopri5_dense(k, dense)
 
         # Labels and theta at the end of the step.
-        copy_matrix(ws[0], q_save)
-        copy_vector(ws[1], mu_save)
+        copy_matrix(q_rhs, q_save)
+        copy_vector(mu_rhs, mu_save)
         copy_matrix(e, e_start)
         theta_start = theta[0]
         follow_labels(dim, h, y, dense, 0.0, 1.0, e, mu_lab, established, q_save, mu_save, theta,
                       tws)
-        _signals(dim, ws, y_new, e, mu_lab, theta[0], d0_12, sig, tau, xi)
+        _signals(dim, q_rhs, dp_rhs, y_new, mu_lab, theta[0], d0_12, sig, tau, xi)
         _, rate = theta_rate_from_eig(dim, q_save, mu_save, f_new, e, theta[0], m3)
 
         # Events inside the step, located on the dense output.

@@ -140,7 +140,7 @@ def new_rosenbrock_workspace(n):
     )
 
 
-@jit
+@jit(inline="always")
 def jacobian_fd(dim, l0, two_over_g, pr_method, ws, y, f0, jac, y_tmp, f_tmp):
     """Forward-difference Jacobian ``jac[i, j] = d f_i / d y_j`` at y.
 
@@ -209,7 +209,8 @@ def lu_factor_small(a, pivots):
     ----------
     a : float64[n, n]
         Matrix; overwritten by ``L`` (strictly below the diagonal, unit diagonal implied) and
-        ``U`` (on and above it). Meant for small n (<= 12): no blocking.
+        ``U`` (above it, with the reciprocals of its diagonal on the diagonal: six solves per
+        factorisation make multiplications pay). Meant for small n (<= 12): no blocking.
     pivots : int64[n]
         Output: row ``k`` was swapped with row ``pivots[k] >= k`` at elimination step k.
 
@@ -250,6 +251,7 @@ def lu_factor_small(a, pivots):
             if m != 0.0:
                 for j in range(k + 1, n):
                     a[i, j] -= m * a[k, j]
+        a[k, k] = inv_pivot  # stored inverted: the solves then multiply instead of divide
     return 0
 
 
@@ -282,10 +284,10 @@ def lu_solve_small(lu, pivots, b):
         acc = b[i]
         for j in range(i + 1, n):
             acc -= lu[i, j] * b[j]
-        b[i] = acc / lu[i, i]
+        b[i] = acc * lu[i, i]
 
 
-@jit
+@jit(inline="always")
 def rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol, atol, rws,
                               y_new, f_new, dense):
     """One RODAS4 step using the Jacobian already stored in ``rws[0]``.
@@ -527,12 +529,11 @@ def attempt_rodas_step(dim, l0, two_over_g, pr_method, ws, y, f0, rws, y_new, f_
     h, last = clip_step(t, t_end, h, h_max)
     if step_underflows(t, h):
         return (STATUS_NON_FINITE if control[3] != 0.0 else STATUS_STEP_UNDERFLOW), h, h, last
-    if control[4] != 0.0:
-        err, n_rhs = rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h,
-                                               rtol, atol, rws, y_new, f_new, dense)
-    else:
-        err, n_rhs = rodas4_step(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol, atol, rws,
-                                 y_new, f_new, dense)
+    if control[4] == 0.0:
+        counts[2] += jacobian_fd(dim, l0, two_over_g, pr_method, ws, y, f0, rws[0], rws[4],
+                                 rws[5])
+    err, n_rhs = rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol,
+                                           atol, rws, y_new, f_new, dense)
     counts[2] += n_rhs
     finite = all_finite(y_new)
     if h_fixed > 0.0:

@@ -86,7 +86,7 @@ def _sign_by_convention(e_new, label):
             e_new[r, label] = -e_new[r, label]
 
 
-@jit
+@jit(inline="always")
 def match_frame(dim, e_prev, mu_prev, established, q, mu, e_new, mu_new):
     """Label the eigen-pairs ``(q, mu)`` continuously from the previous labelled frame.
 
@@ -197,7 +197,7 @@ def match_frame(dim, e_prev, mu_prev, established, q, mu, e_new, mu_new):
                 e_new[r, c] = e_prev[r, c]
 
 
-@jit
+@jit(inline="always")
 def update_established(dim, mu, established):
     """Mark the axis pairs (ab, ac, bc) whose lengths are now resolved."""
     if abs(mu[0] - mu[1]) >= UNRESOLVED:
@@ -236,7 +236,7 @@ def frame_angles(e):
     return theta, phi, psi
 
 
-@jit
+@jit(inline="always")
 def eig_log_shape(dim, y, m, q, mu):
     """Eigen-decomposition of ``Psi = log A`` from a state vector (no RHS evaluation).
 
@@ -257,7 +257,7 @@ def new_tracking_workspace():
             np.empty(3))
 
 
-@jit
+@jit(inline="always")
 def _turn_quality(dim, e_from, mu_from, e_to, mu_to):
     """Smallest |cos| of the turn of a resolved label between two labelled frames.
 

@@ -39,7 +39,8 @@ are errors, so a typo is never silently ignored. This example is a valid study o
     max_steps = 500000            # integer >= 1
     h_max = inf                   # largest step, > 0 (TOML inf; "inf" in JSON)
     method = "auto"               # "dopri5", "rodas4" or "auto" (rodas4 where G < stiff_below_G)
-    stiff_below_G = 0.003         # >= 0: the G below which "auto" takes the stiff method
+    # stiff_below_G = 0.015       # >= 0: G below which "auto" takes rodas4 (default: 0.015
+                                  # in 2-D, 0.003 in 3-D, engine.STIFF_BELOW_G)
 
     [classification]              # defaults: softparticles.engine.CLASSIFICATION_DEFAULTS
     transient = 20.0              # >= 0 and < t_end: time skipped before the analysis window
@@ -187,7 +188,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import checks
-from ..engine import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS
+from ..engine import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS, STIFF_BELOW_G
 from ..flows import check_velocity_gradient, resolve_flow
 
 try:
@@ -270,6 +271,10 @@ def _method(value, name: str) -> str:
     return value
 
 
+def _stiff_below_g(value, name: str) -> float | None:
+    return None if value is None else _nonnegative(value, name)
+
+
 def _max_aspect(value, name: str) -> float:
     out = _positive(value, name)
     if not out > 1.0:
@@ -290,7 +295,7 @@ AXIS_RULES = {"G": _positive, "aspect_b": _positive, "aspect_c": _positive,
               "theta0_deg": _finite, "phi0_deg": _finite, "psi0_deg": _finite, "lam": _lam}
 INTEGRATION_RULES = {"t_end": _positive, "rtol": _rtol, "atol": _positive,
                      "max_steps": checks.positive_int, "h_max": _h_max, "method": _method,
-                     "stiff_below_G": _nonnegative}
+                     "stiff_below_G": _stiff_below_g}
 CLASSIFICATION_RULES = {"transient": _nonnegative, "periods": checks.positive_int,
                         "steady_tol": _positive, "steady_hold": _nonnegative,
                         "max_aspect": _max_aspect, "min_amplitude": _nonnegative,
@@ -639,6 +644,8 @@ def validate(raw: Mapping) -> dict:
         _check_refined_axes(sampling, parameters)
     integration = _settings(raw.get("integration", {}), "integration", INTEGRATION_DEFAULTS,
                             INTEGRATION_RULES)
+    if integration["stiff_below_G"] is None:  # the dimension's default, stored explicitly
+        integration["stiff_below_G"] = STIFF_BELOW_G[study["dim"]]
     classification = _settings(raw.get("classification", {}), "classification",
                                CLASSIFICATION_DEFAULTS, CLASSIFICATION_RULES)
     if classification["transient"] >= integration["t_end"]:
