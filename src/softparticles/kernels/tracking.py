@@ -86,7 +86,7 @@ def _sign_by_convention(e_new, label):
             e_new[r, label] = -e_new[r, label]
 
 
-@jit(inline="always")
+@jit
 def match_frame(dim, e_prev, mu_prev, established, q, mu, e_new, mu_new):
     """Label the eigen-pairs ``(q, mu)`` continuously from the previous labelled frame.
 
@@ -197,7 +197,7 @@ def match_frame(dim, e_prev, mu_prev, established, q, mu, e_new, mu_new):
                 e_new[r, c] = e_prev[r, c]
 
 
-@jit(inline="always")
+@jit
 def update_established(dim, mu, established):
     """Mark the axis pairs (ab, ac, bc) whose lengths are now resolved."""
     if abs(mu[0] - mu[1]) >= UNRESOLVED:
@@ -236,7 +236,7 @@ def frame_angles(e):
     return theta, phi, psi
 
 
-@jit(inline="always")
+@jit
 def eig_log_shape(dim, y, m, q, mu):
     """Eigen-decomposition of ``Psi = log A`` from a state vector (no RHS evaluation).
 
@@ -257,7 +257,7 @@ def new_tracking_workspace():
             np.empty(3))
 
 
-@jit(inline="always")
+@jit
 def _turn_quality(dim, e_from, mu_from, e_to, mu_to):
     """Smallest |cos| of the turn of a resolved label between two labelled frames.
 
@@ -315,12 +315,12 @@ def follow_labels(dim, h, y, dense, s_from, s_to, e, mu_lab, established, q_to, 
     s_hi = s_to
     target_reached = False
     while not target_reached:
-        if s_hi == s_to:
-            match_frame(dim, e, mu_lab, established, q_to, mu_to, e_try, mu_try)
-        else:
+        q_at, mu_at = q_to, mu_to
+        if s_hi != s_to:
             dense_eval(s_hi, h, y, dense, y_mid)
             eig_log_shape(dim, y_mid, m, q_mid, mu_mid)
-            match_frame(dim, e, mu_lab, established, q_mid, mu_mid, e_try, mu_try)
+            q_at, mu_at = q_mid, mu_mid
+        match_frame(dim, e, mu_lab, established, q_at, mu_at, e_try, mu_try)
         if (_turn_quality(dim, e, mu_lab, e_try, mu_try) >= MIN_OVERLAP
                 or s_hi - s_lo <= MIN_SUBSTEP):
             for r in range(3):
