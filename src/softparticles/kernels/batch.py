@@ -583,12 +583,23 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
 
 @jit_parallel
 def _run_batch_kernel(dim, g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    # One specialisation per dimension: the other dimension's branches are pruned at compile
-    # time, so the 2-D loop calls no 3-D code and its reference counting can be optimised away.
-    numba.literally(dim)
     for i in numba.prange(g.shape[0]):
         integrate_case(dim, g[i], aspect_b[i], aspect_c[i], angles[i, 0], angles[i, 1],
                        angles[i, 2], l0[i], settings, fout[i], iout[i])
+
+
+# One specialisation per dimension: called with a constant, ``dim`` is typed as a literal down
+# the whole call tree, so the other dimension's branches are pruned at compile time (the 2-D
+# loop then calls no 3-D code, and its reference counting can be optimised away). Constants
+# rather than ``numba.literally``: that retries an int64 compilation on every Python call.
+@jit
+def _run_batch_2d(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
+    _run_batch_kernel(2, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
+
+
+@jit
+def _run_batch_3d(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
+    _run_batch_kernel(3, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
 
 
 def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
@@ -613,7 +624,8 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     n = len(g)
     fout = np.full((n, len(FLOAT_FIELDS)), np.nan)
     iout = np.zeros((n, len(INT_FIELDS)), dtype=np.int64)
-    args = (int(dim), np.ascontiguousarray(g, dtype=np.float64),
+    kernel = {2: _run_batch_2d, 3: _run_batch_3d}[int(dim)]
+    args = (np.ascontiguousarray(g, dtype=np.float64),
             np.ascontiguousarray(aspect_b, dtype=np.float64),
             np.ascontiguousarray(aspect_c, dtype=np.float64),
             np.ascontiguousarray(angles, dtype=np.float64),
@@ -625,7 +637,7 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     # Cases differ in cost by orders of magnitude: hand them out one at a time.
     previous_chunk = numba.set_parallel_chunksize(1)
     try:
-        _run_batch_kernel(*args)
+        kernel(*args)
     finally:
         numba.set_parallel_chunksize(previous_chunk)
         numba.set_num_threads(previous)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from .._jit import jit
@@ -58,9 +57,9 @@ def _record(dim, ws, y_at, e_row, mu_row, theta, row, y_out, frame_out, mu_out, 
 
 
 @jit
-def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rtol, atol, h_max,
-                         max_steps, h_fixed, y_out, frame_out, mu_out, xi_out, theta_out, stats,
-                         stepper=STEPPER_DOPRI5):
+def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rtol, atol, h_max,
+                          max_steps, h_fixed, y_out, frame_out, mu_out, xi_out, theta_out, stats,
+                          stepper):
     """Integrate from t = 0 to ``t_out[-1]`` and fill one output row per time in ``t_out``.
 
     Parameters
@@ -97,7 +96,6 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
     int
         Status code (``STATUS_*`` in :mod:`softparticles.kernels.dopri5`).
     """
-    numba.literally(dim)  # one specialisation per dimension (see batch._run_batch_kernel)
     n = y0.shape[0]
     n_out = t_out.shape[0]
     ws = new_workspace()
@@ -194,3 +192,28 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
     if status == STATUS_SUCCESS and not all_finite(y):
         status = STATUS_NON_FINITE
     return status
+
+
+# One specialisation per dimension, as for the batch kernel (see batch.run_batch).
+@jit
+def _trajectory_2d(*args):
+    return _integrate_trajectory(2, *args)
+
+
+@jit
+def _trajectory_3d(*args):
+    return _integrate_trajectory(3, *args)
+
+
+def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rtol, atol, h_max,
+                         max_steps, h_fixed, y_out, frame_out, mu_out, xi_out, theta_out, stats,
+                         stepper=STEPPER_DOPRI5):
+    """Integrate from t = 0 to ``t_out[-1]`` and fill one output row per time in ``t_out``.
+
+    Calls the compiled kernel specialised for ``dim`` (2 or 3); the arguments are those of
+    :func:`_integrate_trajectory`, whose docstring documents them. Returns the status code.
+    """
+    kernel = {2: _trajectory_2d, 3: _trajectory_3d}[int(dim)]
+    return kernel(l0, float(two_over_g), int(pr_method), y0, e0, mu0, t_out, float(rtol),
+                  float(atol), float(h_max), int(max_steps), float(h_fixed), y_out, frame_out,
+                  mu_out, xi_out, theta_out, stats, int(stepper))
