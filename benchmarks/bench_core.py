@@ -24,12 +24,9 @@ asserted: this script measures, the tests check.
 from __future__ import annotations
 
 import argparse
-import datetime
-import importlib
 import json
 import math
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -39,7 +36,7 @@ from pathlib import Path
 
 import numba
 import numpy as np
-import scipy
+from _common import ROOT, _sig, load_average, load_naive, machine_line, spread, table
 from scipy.integrate import solve_ivp
 
 from softparticles import checks
@@ -60,9 +57,8 @@ from softparticles.kernels.shape_tensors import (
     shape_coefficients_3d,
     shape_coefficients_quadrature_3d,
 )
-from softparticles.kernels.trajectory import integrate_trajectory
+from softparticles.kernels.trajectory import _trajectory_3d, integrate_trajectory
 
-ROOT = Path(__file__).resolve().parents[1]
 OUTPUT = ROOT / "benchmarks" / "output" / "core.md"
 SYM3 = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 SHEAR = named_velocity_gradient("shear")
@@ -109,39 +105,6 @@ QUICK = Settings(repeat=3, target_seconds=0.03, n_inputs=5_000, n_quadrature=100
 # --------------------------------------------------------------------------------------------
 # Timing helpers
 # --------------------------------------------------------------------------------------------
-
-
-def spread(values, scale=1.0, digits=3):
-    """Format ``median [min, max]`` of repeated measurements, multiplied by ``scale``.
-
-    Parameters
-    ----------
-    values : sequence of float
-        Repeated measurements.
-    scale : float
-        Unit conversion applied before formatting.
-    digits : int
-        Significant digits.
-
-    Returns
-    -------
-    str
-    """
-    v = np.asarray(values, dtype=float) * scale
-    med = _sig(float(np.median(v)), digits)
-    if v.size == 1:
-        return med
-    return f"{med} [{_sig(float(v.min()), digits)}, {_sig(float(v.max()), digits)}]"
-
-
-def _sig(x, digits=3):
-    """``x`` to ``digits`` significant digits, without exponent for ordinary magnitudes."""
-    if x == 0.0 or not math.isfinite(x):
-        return f"{x:g}"
-    if 1e-3 <= abs(x) < 1e6:
-        decimals = max(0, digits - 1 - math.floor(math.log10(abs(x))))
-        return f"{x:.{decimals}f}"
-    return f"{x:.{digits - 1}e}"
 
 
 def time_compiled_loop(loop, args, n_inputs, settings):
@@ -418,7 +381,7 @@ def bench_first_call():
     t0 = time.perf_counter()
     simulate(0.4, t_end=1.0)
     second = time.perf_counter() - t0
-    stats = integrate_trajectory.stats
+    stats = _trajectory_3d.stats  # the compiled 3-D entry point simulate calls
     return {
         "first": first,
         "second": second,
@@ -631,14 +594,29 @@ print(json.dumps({"import": t1 - t0, "first": t2 - t1, "second": t3 - t2}))
 """
 
 
-def bench_compile():
-    """Section 4: a fresh process on an empty numba cache, then again on the filled cache."""
+def bench_compile(child=CHILD, labels=("cold (empty NUMBA_CACHE_DIR)",
+                                       "cached (same NUMBA_CACHE_DIR)")):
+    """Section 4: a fresh process on an empty numba cache, then again on the filled cache.
+
+    Parameters
+    ----------
+    child : str
+        Python source run by ``python -c`` in each process; its last stdout line must be a
+        JSON object of timings.
+    labels : tuple of str
+        One label per process, run in order on the same (initially empty) cache directory.
+
+    Returns
+    -------
+    list of (str, float, dict)
+        Label, wall time of the process (interpreter start-up included), and its JSON.
+    """
     out = []
     with tempfile.TemporaryDirectory(prefix="softparticles-numba-cache-") as cache_dir:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
-        for label in ("cold (empty NUMBA_CACHE_DIR)", "cached (same NUMBA_CACHE_DIR)"):
+        for label in labels:
             t0 = time.perf_counter()
-            proc = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True,
+            proc = subprocess.run([sys.executable, "-c", child], env=env, capture_output=True,
                                   text=True, check=True)
             wall = time.perf_counter() - t0
             inner = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -651,7 +629,7 @@ def bench_compile():
 # --------------------------------------------------------------------------------------------
 
 # Cached package kernels this run loads, directly or through the benchmark loops.
-CACHED_KERNELS = (integrate_trajectory, rhs_3d, rhs_2d, shape_coefficients_3d,
+CACHED_KERNELS = (_trajectory_3d, rhs_3d, rhs_2d, shape_coefficients_3d,
                   shape_coefficients_quadrature_3d, shape_coefficients_2d, eigh3_fast)
 
 
@@ -726,60 +704,17 @@ def _short(path):
 # --------------------------------------------------------------------------------------------
 
 
-def load_average():
-    """Return the 1-minute load average (NaN where the OS does not provide it)."""
-    return os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
-
-
-def machine_line(load_start):
-    """CPU model, cores, library versions, date and load averages of this run."""
-    info = {}
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            key, _, value = line.partition(":")
-            info.setdefault(key.strip(), value.strip())
-    except OSError:
-        pass
-    model = info.get("model name", platform.processor() or "unknown CPU")
-    if "cpu family" in info and "model" in info:
-        model += f" (family {info['cpu family']}, model {info['model']})"
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    return (f"Machine: {model}, {cores} cores; Python {platform.python_version()}, "
-            f"numba {numba.__version__}, numpy {np.__version__}, scipy {scipy.__version__}; "
-            f"{now}; 1-min load average {load_start:.2f} at the start, {load_average():.2f} "
-            "at the end (the benchmark itself adds about 1)")
-
-
-def table(header, rows):
-    """Format a Markdown table from a header tuple and rows of cells."""
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
-
-
-def report(mode, first, shape_rows, rhs_out, traj, compile_out, elapsed, settings, load_start,
-           warnings):
-    """Assemble the Markdown report."""
+def render_kernels(shape_rows, rhs_out, settings, heading="##", number=("1.", "2.")):
+    """Markdown of sections 1 (shape tensors) and 2 (right-hand side with its breakdown)."""
     rhs_rows, rhs_total, parts, near_fraction, naive_ns = rhs_out
     med = float(np.median(rhs_total))
     lines = [
-        f"# softparticles core benchmarks ({mode})",
-        "",
-        machine_line(load_start),
-        "",
-    ]
-    lines += [f"**Warning**: {w}" for w in warnings] + ([""] if warnings else [])
-    lines += [
-        f"Timings: median [min, max] over {settings.repeat} repetitions unless stated; "
-        "kernels timed inside a numba loop over pre-generated random inputs.",
-        "",
-        "## 1. Shape tensors P, R (ns per evaluation)",
+        f"{heading} {number[0]} Shape tensors P, R (ns per evaluation)",
         "",
         table(("kernel", "inputs", "ns / eval"),
               [(name, desc, spread(t)) for name, desc, t in shape_rows]),
         "",
-        "## 2. Right-hand side (ns per evaluation)",
+        f"{heading} {number[1]} Right-hand side (ns per evaluation)",
         "",
         "Random states: Psi = log A of randomly rotated unit-volume ellipsoids (ratios "
         "log-uniform up to 10), tau symmetric N(0, 1), L0 = simple shear, 2/G = 5.",
@@ -790,7 +725,7 @@ def report(mode, first, shape_rows, rhs_out, traj, compile_out, elapsed, setting
               + [("naive.rhs_deformation_gradient (numpy, per Python call)",
                   spread(naive_ns, 1e-3) + " us", _sig(float(np.median(naive_ns)) / med) + "x")]),
         "",
-        "### Where rhs_3d spends its time (parts timed alone on the same states)",
+        f"{heading}# Where rhs_3d spends its time (parts timed alone on the same states)",
         "",
     ]
     part_rows = []
@@ -808,7 +743,14 @@ def report(mode, first, shape_rows, rhs_out, traj, compile_out, elapsed, setting
         f"{100.0 * near_fraction:.1f} % of these states have a pair of squared axes within "
         f"NEAR_EQUAL = {NEAR_EQUAL:g} (the dR_D/dx path).",
         "",
-        "## 3. Trajectories: simulate vs scipy solve_ivp(RK45) on the numpy RHS",
+    ]
+    return "\n".join(lines)
+
+
+def render_trajectories(traj, settings, heading="##", number="3."):
+    """Markdown of section 3: simulate vs scipy solve_ivp(RK45) on the numpy RHS."""
+    lines = [
+        f"{heading} {number} Trajectories: simulate vs scipy solve_ivp(RK45) on the numpy RHS",
         "",
         f"3-D simple shear, {N_OUT} output times. Wall time: median [min, max] of "
         f"{settings.repeat_simulate} (simulate, warm) / {settings.repeat_scipy} (scipy) runs. "
@@ -848,9 +790,14 @@ def report(mode, first, shape_rows, rhs_out, traj, compile_out, elapsed, setting
                          f"with simulate at rtol 1e-12 (an independent formulation and "
                          f"integrator) to {r['ref_check']:.1e}, so its own error is of that "
                          "order, far below the errors above.")
-    lines += [
-        "",
-        "## 4. Compilation and start-up",
+    lines.append("")
+    return "\n".join(lines)
+
+
+def render_compile(first, compile_out, heading="##", number="4."):
+    """Markdown of section 4: first call in this process, cold and cached fresh processes."""
+    lines = [
+        f"{heading} {number} Compilation and start-up",
         "",
         f"- This process: first simulate call {first['first']:.2f} s "
         f"(integrate_trajectory cache hits {first['hits']}, misses {first['misses']}; a miss "
@@ -861,18 +808,31 @@ def report(mode, first, shape_rows, rhs_out, traj, compile_out, elapsed, setting
               [(label, f"{wall:.2f} s", f"{inner['import']:.2f} s", f"{inner['first']:.2f} s",
                 f"{1e3 * inner['second']:.1f} ms") for label, wall, inner in compile_out]),
         "",
-        f"Whole benchmark run: {elapsed:.0f} s.",
-        "",
     ]
     return "\n".join(lines)
 
 
-def load_naive():
-    """Import ``tests/naive.py`` (the plain numpy/scipy reference implementation)."""
-    tests_dir = str(ROOT / "tests")
-    if tests_dir not in sys.path:
-        sys.path.insert(0, tests_dir)
-    return importlib.import_module("naive")
+def report(mode, first, shape_rows, rhs_out, traj, compile_out, elapsed, settings, load_start,
+           warnings):
+    """Assemble the Markdown report."""
+    lines = [
+        f"# softparticles core benchmarks ({mode})",
+        "",
+        machine_line(load_start),
+        "",
+    ]
+    lines += [f"**Warning**: {w}" for w in warnings] + ([""] if warnings else [])
+    lines += [
+        f"Timings: median [min, max] over {settings.repeat} repetitions unless stated; "
+        "kernels timed inside a numba loop over pre-generated random inputs.",
+        "",
+        render_kernels(shape_rows, rhs_out, settings),
+        render_trajectories(traj, settings),
+        render_compile(first, compile_out),
+        f"Whole benchmark run: {elapsed:.0f} s.",
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def main(argv=None):
