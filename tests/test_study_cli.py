@@ -151,3 +151,14 @@ def test_plot_with_leftover_parameters_asks_for_a_slice(study, tmp_path, capsys)
     assert main(["plot", str(tmp_path / "results"), "--x", "G", "--y", "aspect_b",
                  "--facet", "flow", "--where", "theta0_deg == 0", "-o",
                  str(tmp_path / "p.png")]) == 0
+
+
+def test_info_into_a_closed_pipe_ends_quietly(study, tmp_path):
+    import subprocess
+    import sys
+
+    assert main(["run", str(study), "--no-progress"]) == 0
+    # `true` exits at once, so the pipe is closed before info writes: EPIPE on every run.
+    command = f"{sys.executable} -m softparticles.cli info {tmp_path / 'results'} | true"
+    result = subprocess.run(command, shell=True, capture_output=True, text=True, check=False)
+    assert "Traceback" not in result.stderr and "BrokenPipe" not in result.stderr, result.stderr

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -304,9 +305,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     commands = {"simulate": _simulate, "run": _run, "info": _info, "plot": _plot}
-    if args.command in commands:
-        return commands[args.command](args, parser)
-    return _cache_clear()
+    try:
+        code = commands[args.command](args, parser) if args.command in commands else (
+            _cache_clear())
+        sys.stdout.flush()  # here, so that a closed pipe is caught below, not at exit
+    except BrokenPipeError:
+        # The reader went away (`softparticles info DIR | head`): stop quietly, as the Python
+        # docs advise, with stdout sent to devnull so that the exit flush cannot fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    return code
 
 
 if __name__ == "__main__":
