@@ -237,3 +237,30 @@ def test_run_study_api(tmp_path, monkeypatch):
     path.write_text(read_spec(RAW)[1].replace('dim = 2', 'dim = 2\noutput = "rel/dir"'))
     assert softparticles.run_study(path, progress=False) == tmp_path / "rel" / "dir"
     np.testing.assert_array_equal(load(tmp_path / "rel" / "dir").G, load(out).G)
+
+
+def test_a_second_concurrent_run_is_refused_and_a_stale_lock_taken_over(tmp_path):
+    import os
+    import socket
+    import subprocess
+    import sys
+
+    spec, text = read_spec(TINY_STUDY)
+    out = tmp_path / "out"
+    out.mkdir()
+    lock = out / sink.LOCK_NAME
+    # A live writer on this host (this very process stands in for it).
+    lock.write_text(f"{socket.gethostname()} {os.getpid()}")
+    with pytest.raises(ValueError, match=r"another run .* is writing this study"):
+        run_local(spec, out, spec_text=text, evaluate=fake_evaluate, progress=False)
+    assert not sink.part_files(out) and lock.exists()
+    # A writer that died: its pid no longer exists, so the lock is stale and taken over.
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    lock.write_text(f"{socket.gethostname()} {dead.pid}")
+    run_local(spec, out, spec_text=text, evaluate=fake_evaluate, progress=False)
+    assert sink.part_files(out) and not lock.exists()  # released after the run
+    # A lock from another host cannot be checked: refused, with the file to delete named.
+    lock.write_text("some-other-host 12345")
+    with pytest.raises(ValueError, match=re.escape(str(lock))):
+        run_local(spec, out, spec_text=text, evaluate=fake_evaluate, progress=False)

@@ -197,7 +197,7 @@ def _run(args, parser) -> int:
                                   progress=not args.no_progress)
     except KeyboardInterrupt:
         return 130
-    except ConnectionError as exc:
+    except (ConnectionError, ValueError) as exc:  # ValueError: another run holds the directory
         print(f"softparticles run: error: {_cli_message(str(exc))}", file=sys.stderr)
         return 1
     summary = sink.info(out)

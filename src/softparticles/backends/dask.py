@@ -192,7 +192,7 @@ def run_dask(spec: dict, out, *, scheduler, spec_text: str | None = None,
         evaluate = engine.evaluate_chunk
     sink.check_target(out, spec, overwrite)  # refuse another study before starting anything
     timeout = CONNECT_TIMEOUT if connect_timeout is None else float(connect_timeout)
-    with _connect(target, timeout) as client:
+    with _connect(target, timeout) as client, sink.writer_lock(out):
         sink.prepare(out, spec, to_toml(spec) if spec_text is None else spec_text, overwrite)
         lay = sampling.layout(spec)
         todo = sink.remaining_chunks(out, spec)

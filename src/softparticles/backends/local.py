@@ -74,6 +74,13 @@ def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | N
         from .. import engine  # the kernels compile on the first call only
 
         evaluate = engine.evaluate_chunk
+    sink.check_target(out, spec, overwrite)  # a wrong directory is refused before locking it
+    with sink.writer_lock(out):
+        _prepare_and_run(spec, out, spec_text, threads, overwrite, progress, evaluate)
+    return out
+
+
+def _prepare_and_run(spec, out, spec_text, threads, overwrite, progress, evaluate) -> None:
     sink.prepare(out, spec, to_toml(spec) if spec_text is None else spec_text, overwrite)
     refine = spec["sampling"]["method"] == "refine"
     try:
@@ -93,7 +100,6 @@ def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | N
         print(f"\ninterrupted: {done} are safely in {out}; the chunk in progress was "
               "discarded. Run the same command again to resume.", file=sys.stderr)
         raise
-    return out
 
 
 def _run_grid(spec: dict, out: Path, evaluate, threads, progress: bool) -> None:

@@ -41,6 +41,8 @@ import json
 import os
 import re
 import secrets
+import socket
+from contextlib import contextmanager
 from importlib.metadata import version as package_version
 from pathlib import Path
 
@@ -59,6 +61,8 @@ from .spec import canonical_json, describe, spec_from_json, spec_hash
 SCHEMA_VERSION = 1
 MANIFEST_NAME = "_manifest.json"
 SPEC_COPY_NAME = "_spec.toml"
+#: Present while a run writes the directory: ``host pid`` of the writer.
+LOCK_NAME = "_writer.lock"
 PART_GLOB = "part-*.parquet"
 TEMP_GLOB = ".part-*.tmp-*"
 COMPRESSION = "zstd"
@@ -188,7 +192,8 @@ def check_target(out, spec: dict, overwrite: bool = False) -> str:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out}: exists and is not a directory")
-    if not out.exists() or all(entry.name.startswith(".") for entry in out.iterdir()):
+    if not out.exists() or all(entry.name.startswith(".") or entry.name == LOCK_NAME
+                               for entry in out.iterdir()):
         return "new"
     try:
         old = read_manifest(out)
@@ -207,6 +212,58 @@ def check_target(out, spec: dict, overwrite: bool = False) -> str:
         f"{out}: holds a different study ({old.get('name')!r}, spec hash "
         f"{old.get('spec_hash')}; this spec has {new['spec_hash']}); use --overwrite "
         "(overwrite=True) to replace it, or choose another output directory")
+
+
+@contextmanager
+def writer_lock(out):
+    """Hold ``out/_writer.lock`` while a run writes ``out``; refuse a second, concurrent run.
+
+    Two runs on one directory would delete each other's temporary files and rewrite the
+    manifest under each other. A lock left by a run that died on this host (its pid is gone)
+    is taken over; one from another host is not (its pid cannot be checked from here), and the
+    message says which file to delete once that run is known to be over. Raises ``ValueError``.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / LOCK_NAME
+    me = f"{socket.gethostname()} {os.getpid()}"
+    for _ in range(3):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                host, _, pid = path.read_text().partition(" ")
+            except FileNotFoundError:  # released meanwhile: try again
+                continue
+            if host == socket.gethostname() and pid.isdigit() and not _process_alive(int(pid)):
+                path.unlink(missing_ok=True)  # stale: that run died
+                continue
+            raise ValueError(f"{out}: another run (pid {pid or '?'} on {host or '?'}) is "
+                             f"writing this study; wait for it to finish, or delete {path} "
+                             "if that run is gone") from None
+        with os.fdopen(fd, "w") as handle:
+            handle.write(me)
+        break
+    else:
+        raise ValueError(f"{out}: could not take the lock {path}")
+    try:
+        yield
+    finally:
+        try:
+            if path.read_text() == me:
+                path.unlink()
+        except FileNotFoundError:
+            pass
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
 
 
 def prepare(out, spec: dict, spec_text: str, overwrite: bool = False) -> str:
