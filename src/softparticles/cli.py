@@ -306,8 +306,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     commands = {"simulate": _simulate, "run": _run, "info": _info, "plot": _plot}
     try:
-        code = commands[args.command](args, parser) if args.command in commands else (
-            _cache_clear())
+        command = commands.get(args.command)
+        code = command(args, parser) if command is not None else _cache_clear()
         sys.stdout.flush()  # here, so that a closed pipe is caught below, not at exit
     except BrokenPipeError:
         # The reader went away (`softparticles info DIR | head`): stop quietly, as the Python

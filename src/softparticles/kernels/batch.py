@@ -42,14 +42,13 @@ from .dopri5 import (
     STEPPER_RODAS4,
     all_finite,
     attempt_step,
-    dopri5_dense,
     initial_step,
     new_controller,
     store_row,
 )
 from .events import locate_theta_level, locate_theta_maximum, theta_rate_from_eig
 from .linalg import copy_matrix, copy_vector, from_frame, to_frame
-from .model import new_workspace, rhs, unpack_sym2, unpack_sym3
+from .model import new_workspace, rhs, unpack_stress
 from .rosenbrock import attempt_rodas_step, new_rodas_controller, new_rosenbrock_workspace
 from .tracking import follow_labels, new_tracking_workspace, start_labels
 
@@ -152,13 +151,7 @@ def initial_case_state(dim, aspect_b, aspect_c, theta, phi, psi, y0, e0, mu0):
 def _signals(dim, q, d_p, y, mu_lab, theta, d0_12, sig, tau, xi):
     """Signals at a state whose RHS has just been evaluated (principal axes q, D^p there)."""
     from_frame(q, d_p, xi, 3)  # D^p in the lab frame
-    for r in range(3):
-        for c in range(3):
-            tau[r, c] = 0.0
-    if dim == 2:
-        unpack_sym2(y, 3, tau)
-    else:
-        unpack_sym3(y, 6, tau)
+    unpack_stress(dim, y, tau)
     for r in range(3):
         for c in range(3):
             xi[r, c] = tau[r, c] - 2.0 * xi[r, c]  # (3.18)
@@ -367,8 +360,8 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
                 h_max, 0.0, rtol, atol, rcontrol, counts)
         else:
             code, h, h_next, last = attempt_step(dim, l0, two_over_g, 0, ws, y, k, y_new,
-                                                 y_tmp, f_new, t, t_end, h, h_max, 0.0, rtol,
-                                                 atol, control, counts)
+                                                 y_tmp, f_new, dense, t, t_end, h, h_max, 0.0,
+                                                 rtol, atol, control, counts)
         if code == STEP_REJECTED:
             h = h_next
             continue
@@ -376,8 +369,6 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
             status = code
             break
         t_new = t_end if last else t + h
-        if not stiff:
-            dopri5_dense(k, dense)
 
         # Labels and theta at the end of the step.
         copy_matrix(q_rhs, q_save)
@@ -555,13 +546,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     fout[F_THETA_FINAL] = theta[0]
     fout[F_THETA_FINAL + 1] = math.asin(max(-1.0, min(1.0, e[2, 0]))) if dim == 3 else math.nan
     fout[F_THETA_FINAL + 2] = math.atan2(e[2, 1], e[2, 2]) if dim == 3 else math.nan
-    for r in range(3):
-        for c in range(3):
-            tau[r, c] = 0.0
-    if dim == 2:
-        unpack_sym2(y, 3, tau)
-    else:
-        unpack_sym3(y, 6, tau)
+    unpack_stress(dim, y, tau)
     to_frame(e, tau, xi, 3)
     fout[F_TAU_FINAL] = xi[0, 0]
     fout[F_TAU_FINAL + 1] = xi[1, 1]

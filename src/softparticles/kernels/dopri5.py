@@ -252,8 +252,8 @@ def step_underflows(t, h):
 
 
 @jit(inline="always")
-def attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, f_stage, t, t_end, h,
-                 h_max, h_fixed, rtol, atol, control, counts):
+def attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, f_stage, dense, t,
+                 t_end, h, h_max, h_fixed, rtol, atol, control, counts):
     """Try one step of proposed size h from (t, y), with step-size control.
 
     Parameters
@@ -262,6 +262,9 @@ def attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, f_stage
         Model arguments.
     y, k, y_new, y_tmp, f_stage
         As in :func:`dopri5_step` (``k[0]`` = f(y) on entry).
+    dense : float64[4, n]
+        Filled with the accepted step's continuous extension (:func:`dopri5_dense`), as the
+        RODAS4 step fills its own: the drivers treat both steppers alike.
     t, t_end : float
         Current and final time; a step that would end within rounding of ``t_end`` is
         stretched to land on it.
@@ -296,6 +299,7 @@ def attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, f_stage
         if not finite:
             return STATUS_NON_FINITE, h, h, last
         counts[0] += 1
+        dopri5_dense(k, dense)
         return STEP_ACCEPTED, h, h_fixed, last
     if not finite or not err <= 1.0:
         counts[1] += 1
@@ -307,6 +311,7 @@ def attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, f_stage
     control[0] = max(err, ERR_OLD_FLOOR)
     control[1] = 0.0
     control[2] = 0.0
+    dopri5_dense(k, dense)
     return STEP_ACCEPTED, h, h_next, last
 
 

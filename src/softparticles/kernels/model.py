@@ -126,6 +126,18 @@ def pack_sym2(m, y, offset):
 
 
 @jit
+def unpack_stress(dim, y, tau):
+    """The extra stress of a state as a lab-frame 3x3 matrix (zero third row/column in 2-D)."""
+    if dim == 2:
+        for r in range(3):
+            for c in range(3):
+                tau[r, c] = 0.0
+        unpack_sym2(y, 3, tau)
+    else:
+        unpack_sym3(y, 6, tau)
+
+
+@jit
 def rhs_3d(y, dydt, l0, two_over_g, pr_method, ws):
     """Time derivative of the 3-D state ``(Psi, tau)``.
 

@@ -65,6 +65,7 @@ import numpy as np
 
 from .._jit import jit
 from .dopri5 import (
+    _EPS,
     STATUS_NON_FINITE,
     STATUS_STEP_UNDERFLOW,
     STEP_ACCEPTED,
@@ -76,8 +77,7 @@ from .dopri5 import (
 )
 from .model import rhs
 
-_EPS = 2.220446049250313e-16
-_SQRT_EPS = 1.4901161193847656e-08
+_SQRT_EPS = math.sqrt(_EPS)
 
 N_STAGES = 6
 

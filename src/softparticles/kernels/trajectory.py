@@ -16,13 +16,12 @@ from .dopri5 import (
     STEPPER_RODAS4,
     all_finite,
     attempt_step,
-    dopri5_dense,
     initial_step,
     new_controller,
     store_row,
 )
 from .linalg import copy_matrix, copy_vector, from_frame
-from .model import new_workspace, rhs, unpack_sym2, unpack_sym3
+from .model import new_workspace, rhs, unpack_stress
 from .rosenbrock import attempt_rodas_step, new_rodas_controller, new_rosenbrock_workspace
 from .tracking import follow_labels, new_tracking_workspace, start_labels
 
@@ -44,13 +43,7 @@ def _record(dim, ws, y_at, e_row, mu_row, theta, row, y_out, frame_out, mu_out, 
         y_out[row, i] = y_at[i]
     # Stress polarization (3.18) in the lab frame: Xi = tau - 2 D^p.
     from_frame(q, d_p, tmp, 3)
-    if dim == 2:
-        for r in range(3):
-            for c in range(3):
-                tau[r, c] = 0.0
-        unpack_sym2(y_at, 3, tau)
-    else:
-        unpack_sym3(y_at, 6, tau)
+    unpack_stress(dim, y_at, tau)
     for r in range(3):
         for c in range(3):
             xi_out[row, r, c] = tau[r, c] - 2.0 * tmp[r, c]
@@ -150,8 +143,8 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
                 h, h_max, h_fixed, rtol, atol, rcontrol, counts)
         else:
             code, h, h_next, last = attempt_step(dim, l0, two_over_g, pr_method, ws, y, k,
-                                                 y_new, y_tmp, f_new, t, t_end, h, h_max,
-                                                 h_fixed, rtol, atol, control, counts)
+                                                 y_new, y_tmp, f_new, dense, t, t_end, h,
+                                                 h_max, h_fixed, rtol, atol, control, counts)
         if code == STEP_REJECTED:
             h = h_next
             continue
@@ -160,8 +153,6 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
             break
 
         t_new = t_end if last else t + h
-        if not stiff:
-            dopri5_dense(k, dense)
         copy_matrix(ws[0], q_save)
         copy_vector(ws[1], mu_save)
         s_done = 0.0

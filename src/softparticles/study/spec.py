@@ -188,7 +188,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import checks
-from ..engine import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS, STIFF_BELOW_G
+from ..engine import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS, stiff_threshold
 from ..flows import check_velocity_gradient, resolve_flow
 
 try:
@@ -644,8 +644,8 @@ def validate(raw: Mapping) -> dict:
         _check_refined_axes(sampling, parameters)
     integration = _settings(raw.get("integration", {}), "integration", INTEGRATION_DEFAULTS,
                             INTEGRATION_RULES)
-    if integration["stiff_below_G"] is None:  # the dimension's default, stored explicitly
-        integration["stiff_below_G"] = STIFF_BELOW_G[study["dim"]]
+    # The dimension's default, stored explicitly (it selects the stepper of every case).
+    integration["stiff_below_G"] = stiff_threshold(integration["stiff_below_G"], study["dim"])
     classification = _settings(raw.get("classification", {}), "classification",
                                CLASSIFICATION_DEFAULTS, CLASSIFICATION_RULES)
     if classification["transient"] >= integration["t_end"]:
