@@ -5,7 +5,7 @@ import pytest
 
 from softparticles import simulate
 from softparticles.engine import METHODS, STIFF_BELOW_G
-from softparticles.kernels.batch import METHOD_AUTO, METHOD_DOPRI5, METHOD_RODAS4
+from softparticles.kernels.batch import METHOD_AUTO, METHOD_DOP853, METHOD_DOPRI5, METHOD_RODAS4
 from test_batch import run
 
 ROWS_2D = [
@@ -17,46 +17,49 @@ ROWS_2D = [
 
 
 def test_method_codes_follow_the_engine_names():
-    assert (METHODS[METHOD_DOPRI5], METHODS[METHOD_RODAS4], METHODS[METHOD_AUTO]) == (
-        "dopri5", "rodas4", "auto")
+    assert (METHODS[METHOD_DOPRI5], METHODS[METHOD_RODAS4], METHODS[METHOD_AUTO],
+            METHODS[METHOD_DOP853]) == ("dopri5", "rodas4", "auto", "dop853")
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-def test_both_steppers_classify_alike(dim):
+@pytest.mark.parametrize("method", ["rodas4", "dop853"])
+def test_steppers_classify_alike(dim, method):
     rows = ROWS_2D if dim == 2 else [(g, ab, 0.7, th, flow, lam)
                                      for g, ab, _, th, flow, lam in ROWS_2D[:3]]
     t_end = 120.0 if dim == 2 else 60.0
-    explicit = run(rows, dim, method="dopri5", t_end=t_end)
-    stiff = run(rows, dim, method="rodas4", t_end=t_end)
-    assert (explicit.stepper == "dopri5").all() and (stiff.stepper == "rodas4").all()
-    assert (explicit.status == "ok").all() and (stiff.status == "ok").all()
-    assert list(explicit.regime) == list(stiff.regime)
-    # Two independent integrators agree on what the study reports, within the tolerance.
-    np.testing.assert_allclose(stiff.period, explicit.period, rtol=1e-5)
-    # Window means are time integrals by the trapezoid rule on the accepted steps, O(h^2): with
-    # each stepper's own steps they differ by up to ~1e-3 (measured 6e-4 for mu_int).
-    np.testing.assert_allclose(stiff.mu_int_mean, explicit.mu_int_mean, rtol=2e-3)
-    np.testing.assert_allclose(stiff.omega1_mean, explicit.omega1_mean, rtol=2e-3)
+    reference = run(rows, dim, method="dopri5", t_end=t_end)
+    other = run(rows, dim, method=method, t_end=t_end)
+    assert (reference.stepper == "dopri5").all() and (other.stepper == method).all()
+    assert (reference.status == "ok").all() and (other.status == "ok").all()
+    assert list(reference.regime) == list(other.regime)
+    # Independent integrators agree on what the study reports, within the tolerance.
+    np.testing.assert_allclose(other.period, reference.period, rtol=1e-5)
+    # Window means are Simpson integrals over each stepper's own steps, O(h^4).
+    np.testing.assert_allclose(other.mu_int_mean, reference.mu_int_mean, rtol=3e-4)
+    np.testing.assert_allclose(other.omega1_mean, reference.omega1_mean, rtol=3e-4)
 
 
-def test_window_means_converge_with_the_step():
-    # The trapezoid error of the window means shrinks as h^2 whatever the stepper: with
-    # h_max = 0.02 both steppers agree to ~1e-8 (the ~6e-4 of their natural steps is the rule).
+@pytest.mark.parametrize("method", ["rodas4", "dop853"])
+def test_window_means_converge_with_the_step(method):
+    # The quadrature error of the window means shrinks with the step whatever the stepper:
+    # with h_max = 0.02 the steppers agree to ~1e-9.
     rows = [ROWS_2D[3]]
-    explicit = run(rows, 2, method="dopri5", t_end=120.0, h_max=0.02)
-    stiff = run(rows, 2, method="rodas4", t_end=120.0, h_max=0.02)
-    assert explicit.regime[0] == stiff.regime[0] == "trembling"
-    assert stiff.mu_int_mean[0] == pytest.approx(explicit.mu_int_mean[0], rel=1e-6)
-    assert stiff.N1_mean[0] == pytest.approx(explicit.N1_mean[0], rel=1e-6)
+    reference = run(rows, 2, method="dopri5", t_end=120.0, h_max=0.02)
+    other = run(rows, 2, method=method, t_end=120.0, h_max=0.02)
+    assert reference.regime[0] == other.regime[0] == "trembling"
+    assert other.mu_int_mean[0] == pytest.approx(reference.mu_int_mean[0], rel=1e-7)
+    assert other.N1_mean[0] == pytest.approx(reference.N1_mean[0], rel=1e-7)
 
 
 def test_auto_takes_the_stiff_stepper_below_the_threshold():
     df = run(ROWS_2D, 2, t_end=40.0, stiff_below_G=0.05)
-    assert list(df.stepper) == ["rodas4", "rodas4", "dopri5", "dopri5"]
+    assert list(df.stepper) == ["rodas4", "rodas4", "dop853", "dop853"]
     default = run(ROWS_2D, 2, t_end=40.0)
     threshold = STIFF_BELOW_G[2]
-    assert list(default.stepper) == ["rodas4" if g < threshold else "dopri5"
+    assert list(default.stepper) == ["rodas4" if g < threshold else "dop853"
                                      for g, *_ in ROWS_2D]
+    # The explicit stepper of "auto" is DOP853; "dopri5" asks for the other one.
+    assert list(run(ROWS_2D, 2, t_end=40.0, method="dopri5").stepper) == ["dopri5"] * 4
 
 
 def test_stiff_stepper_is_cheaper_where_the_explicit_one_is_stability_bound():
@@ -87,9 +90,9 @@ def test_simulate_auto_and_bad_input():
     for dim in (2, 3):
         below, above = 0.9 * STIFF_BELOW_G[dim], 1.1 * STIFF_BELOW_G[dim]
         assert simulate(below, t_end=1.0, n_out=2, dim=dim).attrs["method"] == "rodas4"
-        assert simulate(above, t_end=1.0, n_out=2, dim=dim).attrs["method"] == "dopri5"
+        assert simulate(above, t_end=1.0, n_out=2, dim=dim).attrs["method"] == "dop853"
     assert simulate(0.1, t_end=1.0, n_out=2, stiff_below_G=1.0).attrs["method"] == "rodas4"
-    with pytest.raises(ValueError, match=r"^method: expected one of dopri5, rodas4, auto"):
+    with pytest.raises(ValueError, match=r"^method: expected one of dopri5, rodas4, auto, dop853"):
         simulate(0.1, method="rk4")
     with pytest.raises(ValueError, match=r"^stiff_below_G: must be >= 0"):
         simulate(0.1, stiff_below_G=-1.0)

@@ -160,6 +160,22 @@ def test_different_spec_is_refused_unless_overwrite(tmp_path):
     assert df.attrs["spec_hash"] == spec_hash(read_spec(other)[0])
 
 
+def test_a_dataset_of_another_engine_revision_is_not_resumed(tmp_path, reference, capsys):
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        run(out, evaluate=InterruptOnCall(3))  # 3 of 5 chunks on disk
+    manifest_path = out / "_manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    assert manifest["engine_revision"] == softparticles.engine.ENGINE_REVISION
+    del manifest["engine_revision"]  # as written before revisions were recorded
+    manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match=r"another revision of the engine.*--overwrite"):
+        run(out)
+    assert len(parts(out)) == 3  # untouched
+    run(out, overwrite=True)
+    assert_same_as_reference(out, reference)
+
+
 def test_overwrite_of_the_same_spec_recomputes(tmp_path, reference):
     out = tmp_path / "out"
     run(out)

@@ -112,12 +112,13 @@ def simulate(
         ``"closed_form"`` (Carlson integrals) or ``"quadrature"`` (eq. 3.17 on the sphere,
         slow, for cross-checks; 3-D only).
     method : str
-        Stepper: ``"dopri5"`` (explicit Dormand-Prince 5(4)), ``"rodas4"`` (linearly implicit
-        Rosenbrock, for the stiff stress relaxation at small G) or ``"auto"``: rodas4 when
-        ``G < stiff_below_G``, else dopri5 — the same rule as the batch engine.
+        Stepper: ``"dop853"`` (explicit Dormand-Prince 8(5,3)), ``"dopri5"`` (explicit
+        Dormand-Prince 5(4)), ``"rodas4"`` (linearly implicit Rosenbrock, for the stiff stress
+        relaxation at small G) or ``"auto"``: rodas4 when ``G < stiff_below_G``, else dop853 —
+        the same rule as the batch engine.
     stiff_below_G : float, optional
-        Threshold of ``"auto"``; by default ``softparticles.engine.STIFF_BELOW_G[dim]`` (0.015
-        in 2-D, 0.003 in 3-D: the measured break-even of the two steppers).
+        Threshold of ``"auto"``; by default ``softparticles.engine.STIFF_BELOW_G[dim]`` (0.006
+        in 2-D, 0.003 in 3-D: the measured break-even of RODAS4 and DOP853).
 
     Returns
     -------
@@ -126,8 +127,8 @@ def simulate(
         ``attrs`` holds ``status``, ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
         ``velocity_gradient``, ``method`` (the stepper used).
     """
-    from .engine import METHODS, stiff_threshold
-    from .kernels.dopri5 import STATUS_NAMES, STEPPER_DOPRI5, STEPPER_RODAS4
+    from .engine import AUTO_EXPLICIT, METHODS, STEPPER_LABELS, stiff_threshold
+    from .kernels.dopri5 import STATUS_NAMES
     from .kernels.trajectory import integrate_trajectory  # compiled on first use
 
     dim = checks.dimension(dim)
@@ -155,8 +156,8 @@ def simulate(
         stiff_below_G = checks.nonnegative_float(stiff_below_G, "stiff_below_G")
     stiff_below_G = stiff_threshold(stiff_below_G, dim)
     if method == "auto":
-        method = "rodas4" if G < stiff_below_G else "dopri5"
-    stepper = STEPPER_RODAS4 if method == "rodas4" else STEPPER_DOPRI5
+        method = "rodas4" if G < stiff_below_G else AUTO_EXPLICIT
+    stepper = STEPPER_LABELS.index(method)
     extra_row = False  # t_end appended to t_eval only to integrate that far, not reported
     if t_eval is None:
         n_out = checks.positive_int(n_out, "n_out")

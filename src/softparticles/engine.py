@@ -25,7 +25,7 @@ CASE_COLUMNS = (
 )
 
 STATUS_LABELS = ("ok", "max_steps", "step_underflow", "non_finite")
-STEPPER_LABELS = ("dopri5", "rodas4")  # kernels.dopri5.STEPPER_DOPRI5, STEPPER_RODAS4
+STEPPER_LABELS = ("dopri5", "rodas4", "dop853")  # kernels.dopri5.STEPPER_*
 REGIME_LABELS = ("steady", "trembling", "tumbling", "stretching", "undetermined", "failed")
 
 #: Summary columns added by :func:`evaluate_chunk`, with units and meaning.
@@ -75,19 +75,26 @@ SUMMARY_COLUMNS = (
     ("n_steps", "int64", "", "accepted steps"),
     ("n_rejected", "int64", "", "rejected steps"),
     ("n_rhs", "int64", "", "right-hand-side evaluations"),
-    ("stepper", "string", "", "dopri5 or rodas4 (integration.method, stiff_below_G)"),
+    ("stepper", "string", "", "dop853, dopri5 or rodas4 (integration.method, stiff_below_G)"),
 )
 
 #: Integration settings and their defaults.
 INTEGRATION_DEFAULTS = {"t_end": 200.0, "rtol": 1e-6, "atol": 1e-9, "max_steps": 500_000,
                         "h_max": float("inf"), "method": "auto", "stiff_below_G": None}
-#: Default of ``stiff_below_G`` (None) by dimension: the measured break-even G of the two
-#: steppers at rtol 1e-6 (benchmarks/README.md); a 2-D RHS is cheap, so RODAS4's Jacobian is.
-STIFF_BELOW_G = {2: 0.015, 3: 0.003}
+#: Default of ``stiff_below_G`` (None) by dimension: the measured break-even G of RODAS4 and
+#: DOP853 at rtol 1e-6 on W2/W3-like cases (README, "Steppers").
+STIFF_BELOW_G = {2: 0.006, 3: 0.003}
 #: Values of ``integration.method``: explicit Dormand-Prince 5(4), the Rosenbrock method RODAS4
-#: (L-stable, for the stiff stress relaxation at small G), or RODAS4 for the cases with
-#: ``G < stiff_below_G`` and Dormand-Prince for the others.
-METHODS = ("dopri5", "rodas4", "auto")
+#: (L-stable, for the stiff stress relaxation at small G), "auto" = RODAS4 for the cases with
+#: ``G < stiff_below_G`` and :data:`AUTO_EXPLICIT` for the others, or explicit Dormand-Prince
+#: 8(5,3). The order matches the ``METHOD_*`` codes of ``kernels/batch.py``.
+METHODS = ("dopri5", "rodas4", "auto", "dop853")
+#: The explicit stepper of ``method = "auto"``.
+AUTO_EXPLICIT = "dop853"
+#: Raised whenever the engine's results for an unchanged study spec change (2: DOP853 as the
+#: explicit stepper of "auto", Simpson window means, turn-limited steps). Stored in a study's
+#: manifest: a dataset of another revision is not resumed, so no dataset mixes two engines.
+ENGINE_REVISION = 2
 #: Classification settings and their defaults (documented in the README).
 CLASSIFICATION_DEFAULTS = {
     "transient": 20.0,

@@ -1,12 +1,13 @@
 """The batch kernel: a ``prange`` over the cases of a chunk, each integrated and classified.
 
-Every case is integrated by the same steppers (Dormand-Prince 5(4), or RODAS4 for the stiff
-cases at small G) and label tracking as ``simulate``, with online analysis instead of stored
-output:
+Every case is integrated by the same steppers (Dormand-Prince 8(5,3) or 5(4), or RODAS4 for the
+stiff cases at small G) and label tracking as ``simulate``, with online analysis instead of
+stored output:
 
-* signals at every accepted step: theta (unwrapped azimuth of axis a), omega1 = b/a,
-  omega2 = c/a, mu_int, N1, N2 and ln(a_max/a_min); their running time integrals (trapezoid)
-  give exact window means from differences of snapshots;
+* signals at both ends and the midpoint of every accepted step: theta (unwrapped azimuth of
+  axis a), omega1 = b/a, omega2 = c/a, mu_int, N1, N2 and ln(a_max/a_min); their running time
+  integrals (Simpson's rule on each step, the midpoint state taken from the dense output) give
+  window means from differences of snapshots, to fourth order in the step size;
 * events located on the dense output (:mod:`.events`): half-turns and maxima of theta;
 * snapshots at events and at two checkpoints (start of the steady interval, start of the final
   window at ``transient + (t_end - transient)/2``).
@@ -31,13 +32,15 @@ from .classify import (
     SUSTAINED,
     classify,
 )
-from .dense import N_DENSE
+from .dense import N_DENSE, dense_eval
+from .dop853 import N_RHS_DENSE, N_STAGES_EXTENDED, attempt_dop853_step, dop853_dense
 from .dopri5 import (
     STATUS_MAX_STEPS,
     STATUS_NON_FINITE,
     STATUS_SUCCESS,
     STEP_ACCEPTED,
     STEP_REJECTED,
+    STEPPER_DOP853,
     STEPPER_DOPRI5,
     STEPPER_RODAS4,
     all_finite,
@@ -50,7 +53,12 @@ from .events import locate_theta_level, locate_theta_maximum, theta_rate_from_ei
 from .linalg import copy_matrix, copy_vector, from_frame, to_frame
 from .model import new_workspace, rhs, unpack_stress
 from .rosenbrock import attempt_rodas_step, new_rodas_controller, new_rosenbrock_workspace
-from .tracking import follow_labels, new_tracking_workspace, start_labels
+from .tracking import (
+    follow_labels,
+    new_tracking_workspace,
+    start_labels,
+    turns_in_one_piece,
+)
 
 FLOAT_FIELDS = (
     "t_stop", "settling_time", "period", "half_period", "theta_mean", "theta_amp",
@@ -70,12 +78,15 @@ _TRANSIENT, _PERIODS, _STEADY_TOL, _STEADY_HOLD, _MAX_ASPECT, _MIN_AMP, _EARLY =
 _METHOD, _STIFF_BELOW_G = 12, 13
 N_SETTINGS = 14
 # Values of settings[_METHOD], in the order of softparticles.engine.METHODS.
-METHOD_DOPRI5, METHOD_RODAS4, METHOD_AUTO = 0, 1, 2
+METHOD_DOPRI5, METHOD_RODAS4, METHOD_AUTO, METHOD_DOP853 = 0, 1, 2, 3
 
 # Signals: theta, omega1, omega2, mu_int, N1, N2, ln(aspect).
 N_SIG = 7
 S_THETA, S_OMEGA1, S_OMEGA2, S_MU, S_N1, S_N2, S_LNASP = 0, 1, 2, 3, 4, 5, 6
 N_RANGE = 3  # signals with a tracked min/max: theta, omega1, omega2
+# A step in which the axes turn too far (or swap length order) is retried at half the size, at
+# most this many times in a row: an exact crossing of two lengths never resolves.
+MAX_TURN_RETRIES = 4
 EVENT_CAPACITY = 64
 HALF, OSC = 0, 1
 
@@ -179,20 +190,33 @@ def _residual(y, f):
 
 
 @jit
-def _record_event(kind, t_ev, s, h, cum, sig_prev, sig, theta_ev, count, ev_t, ev_cum, ev_theta,
-                  ev_lnasp, ev_min, ev_max, run_min, run_max):
+def _quadratic_through(a, m, b, s):
+    """Value at ``s`` and integral over ``[0, s]`` of the parabola with q(0)=a, q(1/2)=m, q(1)=b.
+
+    At ``s = 1`` the integral is Simpson's ``(a + 4 m + b) / 6``.
+    """
+    c1 = -3.0 * a + 4.0 * m - b
+    c2 = 2.0 * a - 4.0 * m + 2.0 * b
+    return a + s * (c1 + s * c2), s * (a + s * (0.5 * c1 + s * c2 / 3.0))
+
+
+@jit
+def _record_event(kind, t_ev, s, h, cum, sig_prev, sig_mid, sig, theta_ev, count, ev_t, ev_cum,
+                  ev_theta, ev_lnasp, ev_min, ev_max, run_min, run_max):
     """Store an event in its ring buffer with the range of the signals since the last one.
 
     The event lies at fraction ``s`` of the current step of size ``h``: the running integrals
-    and ln(aspect) there come from linear interpolation of the signals between the step's ends
-    ``sig_prev`` and ``sig`` (trapezoid rule on the partial step).
+    and ln(aspect) there come from the parabola through the signals at the step's start, middle
+    and end (``sig_prev``, ``sig_mid``, ``sig``), the partial-step form of Simpson's rule.
     """
     slot = count % EVENT_CAPACITY
     ev_t[kind, slot] = t_ev
     ev_theta[kind, slot] = theta_ev
-    ev_lnasp[kind, slot] = sig_prev[S_LNASP] + s * (sig[S_LNASP] - sig_prev[S_LNASP])
+    ev_lnasp[kind, slot], _ = _quadratic_through(sig_prev[S_LNASP], sig_mid[S_LNASP],
+                                                 sig[S_LNASP], s)
     for j in range(N_SIG):
-        ev_cum[kind, slot, j] = cum[j] + s * h * (sig_prev[j] + 0.5 * s * (sig[j] - sig_prev[j]))
+        _, part = _quadratic_through(sig_prev[j], sig_mid[j], sig[j], s)
+        ev_cum[kind, slot, j] = cum[j] + h * part
     for j in range(N_RANGE):
         lo = run_min[kind, j]
         hi = run_max[kind, j]
@@ -240,12 +264,16 @@ def _oscillation_amplitudes(count, ev_theta, ev_min):
 
 
 @jit
-def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout, iout):
+def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout,
+                   iout):
     """Integrate and classify one case, writing ``FLOAT_FIELDS``/``INT_FIELDS`` into the rows.
 
     Parameters
     ----------
     dim : int
+    explicit : int
+        The explicit stepper, ``STEPPER_DOP853`` or ``STEPPER_DOPRI5``, for the cases that
+        ``settings`` do not send to RODAS4.
     g, aspect_b, aspect_c, theta0, phi0, psi0 : float
         Case inputs (angles in radians).
     l0 : float64[3, 3]
@@ -269,6 +297,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     early = settings[_EARLY] != 0.0
     method = int(settings[_METHOD])
     stiff = method == METHOD_RODAS4 or (method == METHOD_AUTO and g < settings[_STIFF_BELOW_G])
+    eighth = (not stiff) and explicit == STEPPER_DOP853
     t_final_window = transient + 0.5 * (t_end - transient) if t_end > transient else 0.5 * t_end
     two_over_g = 2.0 / g
     d0_12 = 0.5 * (l0[0, 1] + l0[1, 0])
@@ -278,7 +307,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     # Bound once: taking them from the tuple inside the loop would cost refcounting per step.
     q_rhs, mu_rhs, dp_rhs = ws[0], ws[1], ws[2]
     tws = new_tracking_workspace()
-    k = np.empty((7, n))
+    k = np.empty((N_STAGES_EXTENDED, n))  # DOP853's stages; DOPRI5 uses the first 7 rows
     y = np.empty(n)
     y_new = np.empty(n)
     y_tmp = np.empty(n)
@@ -304,6 +333,9 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     theta = np.empty(1)
     sig = np.empty(N_SIG)
     sig_prev = np.empty(N_SIG)
+    sig_mid = np.empty(N_SIG)
+    y_mid = np.empty(n)
+    dp_save = np.empty((3, 3))
     cum = np.zeros(N_SIG)
     window_mean = np.empty(N_SIG)
     ev_t = np.empty((2, EVENT_CAPACITY))
@@ -337,7 +369,8 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
 
     control, counts = new_controller()
     counts[2] = 1  # f(y0)
-    h = initial_step(dim, l0, two_over_g, 0, ws, y, f_cur, t_end, rtol, atol, y_tmp, f_tmp)
+    h = initial_step(dim, l0, two_over_g, 0, ws, y, f_cur, t_end, rtol, atol, y_tmp, f_tmp,
+                     8 if eighth else 5)
     counts[2] += 1
     t = 0.0
     status = STATUS_SUCCESS
@@ -349,6 +382,7 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     stretched = False
     stop_early = False
     regime_early = -1
+    turn_retries = 0
 
     while t < t_end:
         if counts[0] + counts[1] >= max_steps:
@@ -358,6 +392,10 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
             code, h, h_next, last = attempt_rodas_step(
                 dim, l0, two_over_g, 0, ws, y, f_cur, rws, y_new, f_new, dense, t, t_end, h,
                 h_max, 0.0, rtol, atol, rcontrol, counts)
+        elif eighth:
+            code, h, h_next, last = attempt_dop853_step(
+                dim, l0, two_over_g, 0, ws, y, k, y_new, y_tmp, f_new, dense, t, t_end, h, h_max,
+                0.0, rtol, atol, control, counts)
         else:
             code, h, h_next, last = attempt_step(dim, l0, two_over_g, 0, ws, y, k, y_new,
                                                  y_tmp, f_new, dense, t, t_end, h, h_max, 0.0,
@@ -368,21 +406,51 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
         if code != STEP_ACCEPTED:
             status = code
             break
+        if turn_retries < MAX_TURN_RETRIES and not turns_in_one_piece(
+                dim, e, mu_lab, established, q_rhs, mu_rhs, tws):
+            # The axes turn too far in this step (a near-round passage taken in one large
+            # step): events inside it could not be located from the start frame. Retry.
+            turn_retries += 1
+            counts[0] -= 1
+            counts[1] += 1
+            h = 0.5 * h
+            continue
+        turn_retries = 0
         t_new = t_end if last else t + h
 
-        # Labels and theta at the end of the step.
+        # Labels, theta and the signals at the middle and the end of the step. ws holds the
+        # decomposition at y_new from the step's last RHS; keep it, the midpoint's overwrites it.
         copy_matrix(q_rhs, q_save)
         copy_vector(mu_rhs, mu_save)
+        copy_matrix(dp_rhs, dp_save)
         copy_matrix(e, e_start)
         theta_start = theta[0]
-        follow_labels(dim, h, y, dense, 0.0, 1.0, e, mu_lab, established, q_save, mu_save, theta,
+        # DOP853 leaves a Hermite cubic in dense; where the axes turn fast inside the step (a
+        # near-round passage) the label branch depends on the path: take the 7th-order one.
+        refined = False
+        if eighth and not turns_in_one_piece(dim, e, mu_lab, established, q_save, mu_save, tws):
+            dop853_dense(dim, l0, two_over_g, 0, ws, y, y_new, h, k, y_tmp, f_tmp, dense)
+            counts[2] += N_RHS_DENSE
+            refined = True
+        dense_eval(0.5, h, y, dense, y_mid)
+        rhs(dim, y_mid, f_tmp, l0, two_over_g, 0, ws)
+        counts[2] += 1
+        follow_labels(dim, h, y, dense, 0.0, 0.5, e, mu_lab, established, q_rhs, mu_rhs, theta,
                       tws)
-        _signals(dim, q_rhs, dp_rhs, y_new, mu_lab, theta[0], d0_12, sig, tau, xi)
+        _signals(dim, q_rhs, dp_rhs, y_mid, mu_lab, theta[0], d0_12, sig_mid, tau, xi)
+        follow_labels(dim, h, y, dense, 0.5, 1.0, e, mu_lab, established, q_save, mu_save, theta,
+                      tws)
+        _signals(dim, q_save, dp_save, y_new, mu_lab, theta[0], d0_12, sig, tau, xi)
         _, rate = theta_rate_from_eig(dim, q_save, mu_save, f_new, e, theta[0], m3)
 
-        # Events inside the step, located on the dense output.
+        # Events inside the step, located on the dense output (for DOP853 upgraded from the
+        # Hermite cubic to its 7th-order extension first; ws is not needed any more this step).
         lvl_start = math.floor((theta_start + 0.5 * math.pi) / math.pi)
         lvl_end = math.floor((theta[0] + 0.5 * math.pi) / math.pi)
+        if (eighth and not refined
+                and (lvl_end != lvl_start or (rate_prev > 0.0 and rate <= 0.0))):
+            dop853_dense(dim, l0, two_over_g, 0, ws, y, y_new, h, k, y_tmp, f_tmp, dense)
+            counts[2] += N_RHS_DENSE
         if lvl_end != lvl_start:
             direction = 1 if lvl_end > lvl_start else -1
             level = (max(lvl_start, lvl_end)) * math.pi - 0.5 * math.pi
@@ -393,21 +461,21 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
                 if direction != half_dir:
                     n_half = 0
                     half_dir = direction
-                _record_event(HALF, t_ev, s_ev, h, cum, sig_prev, sig, level, n_half, ev_t,
-                              ev_cum, ev_theta, ev_lnasp, ev_min, ev_max, run_min, run_max)
+                _record_event(HALF, t_ev, s_ev, h, cum, sig_prev, sig_mid, sig, level, n_half,
+                              ev_t, ev_cum, ev_theta, ev_lnasp, ev_min, ev_max, run_min, run_max)
                 n_half += 1
         if rate_prev > 0.0 and rate <= 0.0:
             s_ev, th_ev = locate_theta_maximum(dim, h, y, dense, e_start, theta_start, rate_prev,
                                                rate, y_tmp, yd_tmp, m3, q3, v3)
             t_ev = t + s_ev * h
             if t_ev >= transient:
-                _record_event(OSC, t_ev, s_ev, h, cum, sig_prev, sig, th_ev, n_osc, ev_t,
-                              ev_cum, ev_theta, ev_lnasp, ev_min, ev_max, run_min, run_max)
+                _record_event(OSC, t_ev, s_ev, h, cum, sig_prev, sig_mid, sig, th_ev, n_osc,
+                              ev_t, ev_cum, ev_theta, ev_lnasp, ev_min, ev_max, run_min, run_max)
                 n_osc += 1
 
         # Running integrals and ranges.
         for j in range(N_SIG):
-            cum[j] += 0.5 * h * (sig_prev[j] + sig[j])
+            cum[j] += h * (sig_prev[j] + 4.0 * sig_mid[j] + sig[j]) / 6.0
         for row in range(4):
             for j in range(N_RANGE):
                 run_min[row, j] = min(run_min[row, j], sig[j])
@@ -563,28 +631,43 @@ def integrate_case(dim, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
     iout[I_STEPS] = counts[0]
     iout[I_REJ] = counts[1]
     iout[I_RHS] = counts[2]
-    iout[I_STEPPER] = STEPPER_RODAS4 if stiff else STEPPER_DOPRI5
+    iout[I_STEPPER] = STEPPER_RODAS4 if stiff else explicit
 
 
 @jit_parallel
-def _run_batch_kernel(dim, g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
+def _run_batch_kernel(dim, explicit, g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
     for i in numba.prange(g.shape[0]):
-        integrate_case(dim, g[i], aspect_b[i], aspect_c[i], angles[i, 0], angles[i, 1],
-                       angles[i, 2], l0[i], settings, fout[i], iout[i])
+        integrate_case(dim, explicit, g[i], aspect_b[i], aspect_c[i], angles[i, 0],
+                       angles[i, 1], angles[i, 2], l0[i], settings, fout[i], iout[i])
 
 
-# One specialisation per dimension: called with a constant, ``dim`` is typed as a literal down
-# the whole call tree, so the other dimension's branches are pruned at compile time (the 2-D
-# loop then calls no 3-D code, and its reference counting can be optimised away). Constants
-# rather than ``numba.literally``: that retries an int64 compilation on every Python call.
+# One specialisation per dimension and explicit stepper: called with constants, ``dim`` and
+# ``explicit`` are typed as literals down the whole call tree, so the other branches are pruned
+# at compile time (the 2-D loop then calls no 3-D code, and its reference counting can be
+# optimised away), and only the variants a study uses get compiled. Constants rather than
+# ``numba.literally``: that retries an int64 compilation on every Python call.
 @jit
 def _run_batch_2d(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    _run_batch_kernel(2, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
+    _run_batch_kernel(2, STEPPER_DOP853, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
 
 
 @jit
 def _run_batch_3d(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    _run_batch_kernel(3, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
+    _run_batch_kernel(3, STEPPER_DOP853, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
+
+
+@jit
+def _run_batch_2d_dopri5(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
+    _run_batch_kernel(2, STEPPER_DOPRI5, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
+
+
+@jit
+def _run_batch_3d_dopri5(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
+    _run_batch_kernel(3, STEPPER_DOPRI5, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
+
+
+_KERNELS = {(2, False): _run_batch_2d, (3, False): _run_batch_3d,
+            (2, True): _run_batch_2d_dopri5, (3, True): _run_batch_3d_dopri5}
 
 
 def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
@@ -609,7 +692,7 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     n = len(g)
     fout = np.full((n, len(FLOAT_FIELDS)), np.nan)
     iout = np.zeros((n, len(INT_FIELDS)), dtype=np.int64)
-    kernel = {2: _run_batch_2d, 3: _run_batch_3d}[int(dim)]
+    kernel = _KERNELS[int(dim), int(settings[_METHOD]) == METHOD_DOPRI5]
     args = (np.ascontiguousarray(g, dtype=np.float64),
             np.ascontiguousarray(aspect_b, dtype=np.float64),
             np.ascontiguousarray(aspect_c, dtype=np.float64),

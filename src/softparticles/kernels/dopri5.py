@@ -23,10 +23,12 @@ STATUS_MAX_STEPS = 1
 STATUS_STEP_UNDERFLOW = 2
 STATUS_NON_FINITE = 3
 STATUS_NAMES = ("success", "max_steps", "step_underflow", "non_finite")
-# Steppers the drivers (batch, trajectory) can run: this module's explicit Dormand-Prince 5(4)
-# or the linearly implicit RODAS4 of .rosenbrock, for the stiff stress relaxation at small G.
+# Steppers the drivers (batch, trajectory) can run: this module's explicit Dormand-Prince 5(4),
+# the linearly implicit RODAS4 of .rosenbrock (for the stiff stress relaxation at small G), or
+# the explicit Dormand-Prince 8(5,3) of .dop853.
 STEPPER_DOPRI5 = 0
 STEPPER_RODAS4 = 1
+STEPPER_DOP853 = 2
 # Outcomes of attempt_step besides the failure statuses above.
 STEP_ACCEPTED = -1
 STEP_REJECTED = -2
@@ -158,7 +160,8 @@ def dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, f_sta
 def dopri5_dense(k, dense):
     """Continuous-extension coefficients (:mod:`.dense` form) from an accepted step's stages.
 
-    ``dense[m] = sum_j P[j, m] k[j]`` with Shampine's ``P`` (:data:`DENSE_P`); float64[4, n].
+    ``dense[m] = sum_j P[j, m] k[j]`` with Shampine's ``P`` (:data:`DENSE_P`);
+    float64[N_DENSE, n], rows from 4 on zero.
     """
     n = k.shape[1]
     for m in range(4):
@@ -167,6 +170,9 @@ def dopri5_dense(k, dense):
             for j in range(N_STAGES):
                 acc += DENSE_P[j, m] * k[j, i]
             dense[m, i] = acc
+    for m in range(4, dense.shape[0]):
+        for i in range(n):
+            dense[m, i] = 0.0
 
 
 @jit
@@ -179,8 +185,9 @@ def all_finite(y):
 
 
 @jit
-def initial_step(dim, l0, two_over_g, pr_method, ws, y, f0, span, rtol, atol, y_tmp, f1):
-    """Initial step size by Hairer's heuristic (Solving ODEs I, II.4), order 5 method."""
+def initial_step(dim, l0, two_over_g, pr_method, ws, y, f0, span, rtol, atol, y_tmp, f1,
+                 order=5):
+    """Initial step size by Hairer's heuristic (Solving ODEs I, II.4) for a method of ``order``."""
     n = y.shape[0]
     d0 = 0.0
     d1 = 0.0
@@ -206,7 +213,7 @@ def initial_step(dim, l0, two_over_g, pr_method, ws, y, f0, span, rtol, atol, y_
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
     else:
-        h1 = (0.01 / max(d1, d2)) ** 0.2
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / order)
     h = min(100.0 * h0, h1, span)
     if not h > 0.0:  # overflowing norms (absurd tolerances) give NaN: fall back
         h = 1e-6 * span
@@ -262,7 +269,7 @@ def attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, f_stage
         Model arguments.
     y, k, y_new, y_tmp, f_stage
         As in :func:`dopri5_step` (``k[0]`` = f(y) on entry).
-    dense : float64[4, n]
+    dense : float64[N_DENSE, n]
         Filled with the accepted step's continuous extension (:func:`dopri5_dense`), as the
         RODAS4 step fills its own: the drivers treat both steppers alike.
     t, t_end : float

@@ -28,10 +28,10 @@ and evaluates the third-order continuous extension::
     y(t + s h) = (1 - s) y0 + s (y1 + (1 - s) (g2 + s g3)),    0 <= s <= 1.
 
 Expanded in monomials, ``y(t + s h) = y0 + s (y1 - y0 + g2) + s^2 (g3 - g2) - s^3 g3``, so in
-the common convention of this package, ``y(t + s h) = y0 + h sum_{m=0..3} dense[m] s^(m+1)``::
+the common convention of this package, ``y(t + s h) = y0 + h sum_m dense[m] s^(m+1)``::
 
     dense[0] = (y1 - y0 + g2) / h,   dense[1] = (g3 - g2) / h,   dense[2] = -g3 / h,
-    dense[3] = 0.
+    dense[3:] = 0.
 
 :func:`.dense.dense_eval` and :func:`.dense.dense_rate` evaluate it.
 
@@ -385,7 +385,8 @@ def rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol
         dense[0, i] = (y_new[i] - y[i] + g2) * inv_h
         dense[1, i] = (g3 - g2) * inv_h
         dense[2, i] = -g3 * inv_h
-        dense[3, i] = 0.0
+        for m in range(3, dense.shape[0]):
+            dense[m, i] = 0.0
 
     rhs(dim, y_new, f_new, l0, two_over_g, pr_method, ws)
     # A finite y_new with a huge scale can still give a finite err: check the state itself.
@@ -415,7 +416,7 @@ def rodas4_step(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol, atol, rws, y
         From :func:`new_rosenbrock_workspace` (n); on return ``rws[0]`` holds ``f'(y)``.
     y_new, f_new : float64[n]
         Output: the fourth-order solution and ``f(y_new)``.
-    dense : float64[4, n]
+    dense : float64[N_DENSE, n]
         Output: dense-output coefficients, ``y(t + s h) = y + h sum_m dense[m] s^(m+1)``.
 
     Returns
@@ -510,7 +511,7 @@ def attempt_rodas_step(dim, l0, two_over_g, pr_method, ws, y, f0, rws, y_new, f_
         State and ``f(y)``.
     rws : tuple
         :func:`new_rosenbrock_workspace`.
-    y_new, f_new : float64[n], dense : float64[4, n]
+    y_new, f_new : float64[n], dense : float64[N_DENSE, n]
         Outputs of :func:`rodas4_step`.
     t, t_end, h, h_max, h_fixed, rtol, atol
         As in :func:`.dopri5.attempt_step`.

@@ -280,6 +280,19 @@ def _turn_quality(dim, e_from, mu_from, e_to, mu_to):
 
 
 @jit
+def turns_in_one_piece(dim, e, mu_lab, established, q_to, mu_to, tws):
+    """True when :func:`follow_labels` would reach ``(q_to, mu_to)`` without bisecting.
+
+    That is, when no resolved label turns by more than ``acos(MIN_OVERLAP)`` and no two swap
+    length order, so the interior of the step does not matter to the labels. Uses the
+    ``e_try, mu_try`` scratch of ``tws``.
+    """
+    e_try, mu_try = tws[4], tws[5]
+    match_frame(dim, e, mu_lab, established, q_to, mu_to, e_try, mu_try)
+    return _turn_quality(dim, e, mu_lab, e_try, mu_try) >= MIN_OVERLAP
+
+
+@jit
 def follow_labels(dim, h, y, dense, s_from, s_to, e, mu_lab, established, q_to, mu_to, theta, tws):
     """Carry the labelled frame from ``t + s_from h`` to ``t + s_to h`` within an accepted step.
 

@@ -6,12 +6,14 @@ import numpy as np
 
 from .._jit import jit
 from .dense import N_DENSE, dense_eval
+from .dop853 import N_STAGES_EXTENDED, attempt_dop853_step, dop853_dense
 from .dopri5 import (
     STATUS_MAX_STEPS,
     STATUS_NON_FINITE,
     STATUS_SUCCESS,
     STEP_ACCEPTED,
     STEP_REJECTED,
+    STEPPER_DOP853,
     STEPPER_DOPRI5,
     STEPPER_RODAS4,
     all_finite,
@@ -82,7 +84,8 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
     stats : int64[4]
         Output ``(accepted steps, rejected steps, RHS evaluations, rows written)``.
     stepper : int
-        ``STEPPER_DOPRI5`` or ``STEPPER_RODAS4`` (:mod:`softparticles.kernels.dopri5`).
+        ``STEPPER_DOPRI5``, ``STEPPER_RODAS4`` or ``STEPPER_DOP853``
+        (:mod:`softparticles.kernels.dopri5`).
 
     Returns
     -------
@@ -92,7 +95,7 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
     n = y0.shape[0]
     n_out = t_out.shape[0]
     ws = new_workspace()
-    k = np.empty((7, n))
+    k = np.empty((N_STAGES_EXTENDED, n))  # rows for DOP853's stages; DOPRI5 uses the first 7
     y = y0.copy()
     y_new = np.empty(n)
     y_tmp = np.empty(n)
@@ -107,6 +110,7 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
     mu_save = np.empty(3)
     tws = new_tracking_workspace()
     stiff = stepper == STEPPER_RODAS4
+    eighth = stepper == STEPPER_DOP853
     rws = new_rosenbrock_workspace(n)
     rcontrol = new_rodas_controller()
     f_cur = np.empty(n)  # f(y), the first stage of both steppers
@@ -130,7 +134,7 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
         h = h_fixed
     else:
         h = initial_step(dim, l0, two_over_g, pr_method, ws, y, f_cur, t_end, rtol, atol, y_tmp,
-                         f_tmp)
+                         f_tmp, 8 if eighth else 5)
         counts[2] += 1
     status = STATUS_SUCCESS
     while t < t_end:
@@ -141,6 +145,10 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
             code, h, h_next, last = attempt_rodas_step(
                 dim, l0, two_over_g, pr_method, ws, y, f_cur, rws, y_new, f_new, dense, t, t_end,
                 h, h_max, h_fixed, rtol, atol, rcontrol, counts)
+        elif eighth:
+            code, h, h_next, last = attempt_dop853_step(
+                dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, f_new, dense, t, t_end, h,
+                h_max, h_fixed, rtol, atol, control, counts)
         else:
             code, h, h_next, last = attempt_step(dim, l0, two_over_g, pr_method, ws, y, k,
                                                  y_new, y_tmp, f_new, dense, t, t_end, h,
@@ -155,6 +163,11 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
         t_new = t_end if last else t + h
         copy_matrix(ws[0], q_save)
         copy_vector(ws[1], mu_save)
+        if eighth and i_out < n_out and t_out[i_out] < t_new:
+            # Output inside the step: the 7th-order extension instead of the Hermite cubic
+            # (which is exact at the step's end).
+            dop853_dense(dim, l0, two_over_g, pr_method, ws, y, y_new, h, k, y_tmp, f_tmp, dense)
+            counts[2] += 3
         s_done = 0.0
         while i_out < n_out and t_out[i_out] <= t_new:
             s = min(1.0, (t_out[i_out] - t) / h)

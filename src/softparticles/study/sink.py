@@ -53,7 +53,13 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from .. import __version__
-from ..engine import CASE_COLUMNS, REGIME_LABELS, STATUS_LABELS, SUMMARY_COLUMNS
+from ..engine import (
+    CASE_COLUMNS,
+    ENGINE_REVISION,
+    REGIME_LABELS,
+    STATUS_LABELS,
+    SUMMARY_COLUMNS,
+)
 from .refine import REFINE_COLUMNS, Lattice, refine_columns
 from .sampling import Layout, layout
 from .spec import canonical_json, describe, spec_from_json, spec_hash
@@ -134,6 +140,7 @@ def manifest(spec: dict, levels=(), complete: bool = False) -> dict:
     out = {
         "format": "softparticles-study",
         "schema_version": SCHEMA_VERSION,
+        "engine_revision": ENGINE_REVISION,
         "spec_hash": spec_hash(spec),
         "name": spec["study"]["name"],
         "dim": spec["study"]["dim"],
@@ -207,6 +214,12 @@ def check_target(out, spec: dict, overwrite: bool = False) -> str:
     if not _is_refine(spec):  # a refine study's sizes grow with its levels
         keys += ("n_cases", "chunk_size", "n_chunks")
     if all(old.get(key) == new[key] for key in keys):
+        if old.get("engine_revision") != ENGINE_REVISION:
+            raise ValueError(
+                f"{out}: was written by another revision of the engine "
+                f"({old.get('engine_revision', 'before 2')}; this one is {ENGINE_REVISION}), "
+                "whose results differ within the tolerance; resuming would mix the two. Use "
+                "--overwrite (overwrite=True) to recompute it, or choose another output directory")
         return "resume"
     raise ValueError(
         f"{out}: holds a different study ({old.get('name')!r}, spec hash "

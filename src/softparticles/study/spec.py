@@ -38,8 +38,9 @@ are errors, so a typo is never silently ignored. This example is a valid study o
     atol = 1e-9                   # > 0
     max_steps = 500000            # integer >= 1
     h_max = inf                   # largest step, > 0 (TOML inf; "inf" in JSON)
-    method = "auto"               # "dopri5", "rodas4" or "auto" (rodas4 where G < stiff_below_G)
-    # stiff_below_G = 0.015       # >= 0: G below which "auto" takes rodas4 (default: 0.015
+    method = "auto"               # "dop853", "dopri5", "rodas4" or "auto" (rodas4 where
+                                  # G < stiff_below_G, dop853 elsewhere)
+    # stiff_below_G = 0.006       # >= 0: G below which "auto" takes rodas4 (default: 0.006
                                   # in 2-D, 0.003 in 3-D, engine.STIFF_BELOW_G)
 
     [classification]              # defaults: softparticles.engine.CLASSIFICATION_DEFAULTS
