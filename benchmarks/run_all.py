@@ -1040,10 +1040,12 @@ def render_work_precision(sections, plan):
         "of cases in a study).",
         "",
         "Methods: **softparticles engine** = `evaluate_chunk` with its default integration "
-        "settings and early termination off (the study path, one thread; the final state is "
-        "rebuilt from its summary columns), and where the engine has a choice of stepper "
-        "also with each stepper alone (`method=dopri5`: explicit Dormand-Prince 5(4), "
-        "`method=rodas4`: the Rosenbrock method, for every case); baseline 1 "
+        "settings (`method=auto`: DOP853, and RODAS4 below `stiff_below_G`) and early "
+        "termination off (the study path, one thread; the final state is rebuilt from its "
+        "summary columns), and where the engine has a choice of stepper also with each "
+        "stepper alone for every case (`method=dop853`: explicit Dormand-Prince 8(5,3), "
+        "`method=dopri5`: explicit Dormand-Prince 5(4), `method=rodas4`: the Rosenbrock "
+        "method); baseline 1 "
         "= scipy `solve_ivp(RK45)` on `tests/naive.py`'s numpy "
         "right-hand side (state F, in a Python loop; only at "
         f"{', '.join(f'{r:.0e}' for r in plan.naive_rtols)}); baseline 2 = scipy "
