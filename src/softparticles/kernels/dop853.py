@@ -30,6 +30,8 @@ from .dopri5 import (
     STEP_REJECTED,
     all_finite,
     clip_step,
+    next_step_size,
+    retry_step_size,
     step_underflows,
 )
 from .model import rhs
@@ -375,21 +377,14 @@ def hermite_dense(h, y, y_new, k, dense):
 
 @jit
 def dop853_next_step(h, err, rejected_last):
-    """Size of the next step after an accepted one (err <= 1)."""
-    fac = err ** EXPONENT / SAFETY
-    fac = max(1.0 / FAC_MAX, min(1.0 / FAC_MIN, fac))
-    h_new = h / fac
-    if rejected_last:
-        h_new = min(h_new, h)
-    return h_new
+    """Size of the next step after an accepted one (err <= 1): Hairer's rule, no PI term."""
+    return next_step_size(h, err, 1.0, rejected_last, EXPONENT, 0.0, SAFETY, FAC_MIN, FAC_MAX)
 
 
 @jit
 def dop853_retry_step(h, err):
     """Smaller step after a rejected one (err > 1), or after a non-finite stage (err = inf)."""
-    if not math.isfinite(err):
-        return h * FAC_MIN
-    return h / min(1.0 / FAC_MIN, err ** EXPONENT / SAFETY)
+    return retry_step_size(h, err, EXPONENT, SAFETY, FAC_MIN)
 
 
 @jit(inline="always")

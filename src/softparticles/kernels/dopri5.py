@@ -221,11 +221,16 @@ def initial_step(dim, l0, two_over_g, pr_method, ws, y, f0, span, rtol, atol, y_
 
 
 @jit
-def next_step_size(h, err, err_old, rejected_last):
-    """PI controller: the size of the next step after an accepted one (err <= 1)."""
-    fac11 = err ** EXPO1
-    fac = fac11 / err_old ** BETA
-    fac = min(1.0 / FAC_MIN, max(1.0 / FAC_MAX, fac / SAFETY))
+def next_step_size(h, err, err_old, rejected_last, expo1=EXPO1, beta=BETA, safety=SAFETY,
+                   fac_min=FAC_MIN, fac_max=FAC_MAX):
+    """PI controller: the size of the next step after an accepted one (err <= 1).
+
+    Hairer's form, ``h / clip(err^expo1 / err_old^beta / safety, 1/fac_max, 1/fac_min)``; the
+    defaults are DOPRI5's, :mod:`.dop853` passes its own.
+    """
+    fac11 = err ** expo1
+    fac = fac11 / err_old ** beta
+    fac = min(1.0 / fac_min, max(1.0 / fac_max, fac / safety))
     h_new = h / fac
     if rejected_last:
         h_new = min(h_new, h)
@@ -233,11 +238,11 @@ def next_step_size(h, err, err_old, rejected_last):
 
 
 @jit
-def retry_step_size(h, err):
+def retry_step_size(h, err, expo1=EXPO1, safety=SAFETY, fac_min=FAC_MIN):
     """Smaller step after a rejected one (err > 1), or after a non-finite stage (err = inf)."""
     if not math.isfinite(err):
-        return h * FAC_MIN
-    return h / min(1.0 / FAC_MIN, err ** EXPO1 / SAFETY)
+        return h * fac_min
+    return h / min(1.0 / fac_min, err ** expo1 / safety)
 
 
 @jit
