@@ -117,7 +117,7 @@ def simulate(
         relaxation at small G) or ``"auto"``: rodas4 when ``G < stiff_below_G``, else dop853 —
         the same rule as the batch engine.
     stiff_below_G : float, optional
-        Threshold of ``"auto"``; by default ``softparticles.engine.STIFF_BELOW_G[dim]`` (0.006
+        Threshold of ``"auto"``; by default ``softparticles.engine.STIFF_BELOW_G[dim]`` (0.01
         in 2-D, 0.003 in 3-D: the measured break-even of RODAS4 and DOP853).
 
     Returns

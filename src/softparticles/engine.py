@@ -81,9 +81,9 @@ SUMMARY_COLUMNS = (
 #: Integration settings and their defaults.
 INTEGRATION_DEFAULTS = {"t_end": 200.0, "rtol": 1e-6, "atol": 1e-9, "max_steps": 500_000,
                         "h_max": float("inf"), "method": "auto", "stiff_below_G": None}
-#: Default of ``stiff_below_G`` (None) by dimension: the measured break-even G of RODAS4 and
-#: DOP853 at rtol 1e-6 on W2/W3-like cases (README, "Steppers").
-STIFF_BELOW_G = {2: 0.006, 3: 0.003}
+#: Default of ``stiff_below_G`` (None) by dimension: about the measured break-even G of RODAS4
+#: and DOP853 at rtol 1e-6, which depends on the cases (README, "Steppers").
+STIFF_BELOW_G = {2: 0.01, 3: 0.003}
 #: Values of ``integration.method``: explicit Dormand-Prince 5(4), the Rosenbrock method RODAS4
 #: (L-stable, for the stiff stress relaxation at small G), "auto" = RODAS4 for the cases with
 #: ``G < stiff_below_G`` and :data:`AUTO_EXPLICIT` for the others, or explicit Dormand-Prince

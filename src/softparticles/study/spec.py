@@ -40,7 +40,7 @@ are errors, so a typo is never silently ignored. This example is a valid study o
     h_max = inf                   # largest step, > 0 (TOML inf; "inf" in JSON)
     method = "auto"               # "dop853", "dopri5", "rodas4" or "auto" (rodas4 where
                                   # G < stiff_below_G, dop853 elsewhere)
-    # stiff_below_G = 0.006       # >= 0: G below which "auto" takes rodas4 (default: 0.006
+    # stiff_below_G = 0.01        # >= 0: G below which "auto" takes rodas4 (default: 0.01
                                   # in 2-D, 0.003 in 3-D, engine.STIFF_BELOW_G)
 
     [classification]              # defaults: softparticles.engine.CLASSIFICATION_DEFAULTS
