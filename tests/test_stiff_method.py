@@ -96,3 +96,17 @@ def test_simulate_auto_and_bad_input():
         simulate(0.1, method="rk4")
     with pytest.raises(ValueError, match=r"^stiff_below_G: must be >= 0"):
         simulate(0.1, stiff_below_G=-1.0)
+
+
+def test_long_steps_through_a_near_round_passage_keep_every_oscillation():
+    # A trembling ellipse whose long axis swings through ~85 degrees while it is nearly round
+    # (t ~ 14, 24.8, 35.4, ...). DOP853's natural steps (~0.45) take the swing and the next
+    # maximum of theta in one step; located from the start frame, that maximum belonged to
+    # the other axis and every second oscillation was lost (period 31.8 instead of 10.6).
+    # The batch kernel retries such steps at half size; the tight DOPRI5 run is the reference.
+    rows = [(0.637838, 0.363681, 1.0, 0.0, "shear", None)]
+    reference = run(rows, 2, method="dopri5", rtol=1e-9, atol=1e-12)
+    eighth = run(rows, 2, method="dop853")
+    assert reference.regime[0] == eighth.regime[0] == "trembling"
+    assert eighth.period[0] == pytest.approx(reference.period[0], rel=1e-5)
+    assert eighth.theta_amp[0] == pytest.approx(reference.theta_amp[0], rel=1e-3)
