@@ -406,8 +406,8 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
         if code != STEP_ACCEPTED:
             status = code
             break
-        if turn_retries < MAX_TURN_RETRIES and not turns_in_one_piece(
-                dim, e, mu_lab, established, q_rhs, mu_rhs, tws):
+        one_piece = turns_in_one_piece(dim, e, mu_lab, established, q_rhs, mu_rhs, tws)
+        if turn_retries < MAX_TURN_RETRIES and not one_piece:
             # The axes turn too far in this step (a near-round passage taken in one large
             # step): events inside it could not be located from the start frame. Retry.
             turn_retries += 1
@@ -425,10 +425,10 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
         copy_matrix(dp_rhs, dp_save)
         copy_matrix(e, e_start)
         theta_start = theta[0]
-        # DOP853 leaves a Hermite cubic in dense; where the axes turn fast inside the step (a
-        # near-round passage) the label branch depends on the path: take the 7th-order one.
+        # DOP853 leaves a Hermite cubic in dense; where the axes still turn fast inside the
+        # step (retries exhausted) the label branch depends on the path: take the 7th-order one.
         refined = False
-        if eighth and not turns_in_one_piece(dim, e, mu_lab, established, q_save, mu_save, tws):
+        if eighth and not one_piece:
             dop853_dense(dim, l0, two_over_g, 0, ws, y, y_new, h, k, y_tmp, f_tmp, dense)
             counts[2] += N_RHS_DENSE
             refined = True

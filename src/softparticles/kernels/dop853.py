@@ -22,7 +22,6 @@ import math
 import numpy as np
 
 from .._jit import jit
-from .dense import N_DENSE
 from .dopri5 import (
     STATUS_NON_FINITE,
     STATUS_STEP_UNDERFLOW,
@@ -33,6 +32,7 @@ from .dopri5 import (
     next_step_size,
     retry_step_size,
     step_underflows,
+    store_row,
 )
 from .model import rhs
 
@@ -282,12 +282,6 @@ def _stage_state(y, h, k, row, out):
 
 
 @jit(inline="always")
-def _store_row(v, m, row):
-    for i in range(v.shape[0]):
-        m[row, i] = v[i]
-
-
-@jit(inline="always")
 def dop853_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, f_stage, rtol, atol):
     """One DOP853 step of size h from y; returns the scaled error norm.
 
@@ -312,10 +306,10 @@ def dop853_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, f_sta
     for s in range(1, N_STAGES):
         _stage_state(y, h, k, s, y_tmp)
         rhs(dim, y_tmp, f_stage, l0, two_over_g, pr_method, ws)
-        _store_row(f_stage, k, s)
+        store_row(f_stage, k, s)
     _stage_state(y, h, k, N_STAGES, y_new)  # row 12 of A holds the 8th-order weights B
     rhs(dim, y_new, f_stage, l0, two_over_g, pr_method, ws)
-    _store_row(f_stage, k, N_STAGES)
+    store_row(f_stage, k, N_STAGES)
     return dop853_error_norm(y, y_new, k, h, rtol, atol)
 
 
@@ -330,7 +324,7 @@ def dop853_dense(dim, l0, two_over_g, pr_method, ws, y, y_new, h, k, y_tmp, f_st
     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
         _stage_state(y, h, k, s, y_tmp)
         rhs(dim, y_tmp, f_stage, l0, two_over_g, pr_method, ws)
-        _store_row(f_stage, k, s)
+        store_row(f_stage, k, s)
     n = y.shape[0]
     for i in range(n):
         slope = (y_new[i] - y[i]) / h
@@ -353,7 +347,7 @@ def dop853_dense(dim, l0, two_over_g, pr_method, ws, y, y_new, h, k, y_tmp, f_st
                            + POWER_BASIS[m, 2] * g2 + POWER_BASIS[m, 3] * g3
                            + POWER_BASIS[m, 4] * g4 + POWER_BASIS[m, 5] * g5
                            + POWER_BASIS[m, 6] * g6)
-        for m in range(7, N_DENSE):
+        for m in range(7, dense.shape[0]):
             dense[m, i] = 0.0
 
 
@@ -371,7 +365,7 @@ def hermite_dense(h, y, y_new, k, dense):
         dense[0, i] = f0
         dense[1, i] = 3.0 * slope - 2.0 * f0 - f1
         dense[2, i] = f0 + f1 - 2.0 * slope
-        for m in range(3, N_DENSE):
+        for m in range(3, dense.shape[0]):
             dense[m, i] = 0.0
 
 

@@ -88,7 +88,7 @@ def error_norm(y, y_new, err, rtol, atol):
     return math.sqrt(acc / n)
 
 
-@jit
+@jit(inline="always")
 def store_row(v, m, row):
     """``m[row, :] = v`` without creating a view."""
     for i in range(v.shape[0]):

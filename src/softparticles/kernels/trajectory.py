@@ -6,7 +6,7 @@ import numpy as np
 
 from .._jit import jit
 from .dense import N_DENSE, dense_eval
-from .dop853 import N_STAGES_EXTENDED, attempt_dop853_step, dop853_dense
+from .dop853 import N_RHS_DENSE, N_STAGES_EXTENDED, attempt_dop853_step, dop853_dense
 from .dopri5 import (
     STATUS_MAX_STEPS,
     STATUS_NON_FINITE,
@@ -167,7 +167,7 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
             # Output inside the step: the 7th-order extension instead of the Hermite cubic
             # (which is exact at the step's end).
             dop853_dense(dim, l0, two_over_g, pr_method, ws, y, y_new, h, k, y_tmp, f_tmp, dense)
-            counts[2] += 3
+            counts[2] += N_RHS_DENSE
         s_done = 0.0
         while i_out < n_out and t_out[i_out] <= t_new:
             s = min(1.0, (t_out[i_out] - t) / h)
