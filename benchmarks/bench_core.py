@@ -42,7 +42,12 @@ from scipy.integrate import solve_ivp
 from softparticles import checks
 from softparticles.api import initial_state, simulate
 from softparticles.flows import named_velocity_gradient
-from softparticles.kernels.linalg import eigh3_fast, from_frame, to_frame
+from softparticles.kernels.linalg import (
+    eigh3_fast,
+    sym_from_frame3_packed,
+    sym_to_frame3,
+    to_frame3,
+)
 from softparticles.kernels.model import (
     PR_CLOSED_FORM,
     PR_QUADRATURE,
@@ -242,18 +247,18 @@ def _loop_frames(states, frames, l0, n_sweeps):
     tau = np.empty((3, 3))
     a = np.empty((3, 3))
     b = np.empty((3, 3))
-    c = np.empty((3, 3))
+    out = np.empty(12)
     acc = 0.0
     for _ in range(n_sweeps):
         for n in range(states.shape[0]):
             q = frames[n]
-            # The four frame changes of rhs_3d: L0 and tau in, dPsi and dtau out.
+            # The four frame changes of rhs_3d: L0 and tau in, dPsi and dtau out (packed).
             unpack_sym3(states[n], 6, tau)
-            to_frame(q, l0, a, 3)
-            to_frame(q, tau, b, 3)
-            from_frame(q, a, c, 3)
-            from_frame(q, b, tau, 3)
-            acc += c[0, 1] + tau[2, 2]
+            to_frame3(q, l0, a)
+            sym_to_frame3(q, tau, b)
+            sym_from_frame3_packed(q, a, out, 0)
+            sym_from_frame3_packed(q, b, out, 6)
+            acc += out[3] + out[11]
     return acc
 
 
@@ -440,7 +445,7 @@ def bench_rhs(rng, settings, naive):
          time_compiled_loop(_loop_exp_axes, (states.mu,), n, settings)),
         ("shape_coefficients_3d at the states' axes",
          time_compiled_loop(_loop_closed_form_3d, (x_states,), n, settings)),
-        ("4 frame changes (to_frame x2, from_frame x2)",
+        ("4 frame changes (to_frame3, sym_to_frame3, sym_from_frame3_packed x2)",
          time_compiled_loop(_loop_frames, (states.y, states.frames, SHEAR), n, settings)),
     ]
     near = np.zeros(n, dtype=bool)

@@ -19,6 +19,18 @@ fastmath and error-model policy is decided here and nowhere else.
   zero in the output. Strict IEEE arithmetic costs little here (see benchmarks/README.md).
 * ``error_model="numpy"``: division by zero yields inf/NaN instead of raising inside a compiled
   loop; the kernels report such states through their status code.
+* No reference counting, unless ``allocates=True``. numba's runtime (NRT) counts references to
+  arrays: a compiled function increments the count of every array argument it uses on entry and
+  decrements it on exit, two atomic operations per array per call, which it rarely manages to
+  elide across calls. In the hot loop of the batch kernel that was 18 % of the run time (3-D;
+  rhs_3d alone took 18 pairs per call). The kernels here never allocate in their loops: they
+  write into arrays their caller owns and keeps alive for the call, so they are compiled with
+  ``_nrt=False``, which also turns any allocation in them into a compile error. The few that
+  allocate (workspace constructors, the per-case drivers, the ``prange`` entry points) say so
+  with ``allocates=True``. A function compiled without NRT must never return an array, not even
+  one it was passed: its caller would release a reference it never got and free memory still
+  in use. numba refuses only new arrays, so :func:`jit` checks every compiled signature and
+  raises ``TypeError`` for an array (or a tuple holding one) returned.
 """
 
 from __future__ import annotations
@@ -33,17 +45,58 @@ FASTMATH = frozenset()
 _OPTIONS = {"cache": True, "fastmath": set(FASTMATH), "error_model": "numpy", "nogil": True}
 
 
-def jit(func=None, **overrides):
-    """Compile ``func`` with the project-wide options (usable with or without arguments)."""
+def jit(func=None, *, allocates=False, **overrides):
+    """Compile ``func`` with the project-wide options (usable with or without arguments).
+
+    ``allocates=True`` keeps numba's reference counting, for functions that create or return
+    arrays; the default compiles an allocation-free kernel without it (see the module docstring).
+    """
     options = {**_OPTIONS, **overrides}
-    if func is None:
-        return lambda f: numba.njit(**options)(f)
-    return numba.njit(**options)(func)
+    if allocates:
+        decorate = numba.njit(**options)
+    else:
+        options["_nrt"] = False
+
+        def decorate(f):
+            return _refusing_returned_arrays(numba.njit(**options)(f))
+
+    return decorate if func is None else decorate(func)
+
+
+def holds_array(ty) -> bool:
+    """Whether a numba type is an array or a tuple holding one."""
+    if isinstance(ty, numba.types.Array):
+        return True
+    if isinstance(ty, numba.types.BaseTuple):
+        members = ty.types if hasattr(ty, "types") else (ty.dtype,)
+        return any(holds_array(t) for t in members)
+    return False
+
+
+def _refusing_returned_arrays(dispatcher):
+    """Make ``dispatcher`` raise ``TypeError`` for a compiled signature that returns an array.
+
+    numba registers every signature it compiles or loads from the cache with ``add_overload``.
+    """
+    if not isinstance(dispatcher, numba.core.registry.CPUDispatcher):
+        return dispatcher  # NUMBA_DISABLE_JIT=1: a plain Python function
+    register = dispatcher.add_overload
+
+    def add_overload(cres):
+        returned = cres.signature.return_type
+        if holds_array(returned):
+            raise TypeError(
+                f"{dispatcher.py_func.__qualname__} is compiled without reference counting but "
+                f"returns {returned}; decorate it with jit(allocates=True)")
+        register(cres)
+
+    dispatcher.add_overload = add_overload
+    return dispatcher
 
 
 def jit_parallel(func=None, **overrides):
     """Like :func:`jit` with ``parallel=True``, for the ``prange`` batch kernels."""
-    return jit(func, parallel=True, **overrides)
+    return jit(func, parallel=True, allocates=True, **overrides)
 
 
 PACKAGE_DIR = Path(__file__).resolve().parent

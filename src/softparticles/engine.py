@@ -92,9 +92,10 @@ METHODS = ("dopri5", "rodas4", "auto", "dop853")
 #: The explicit stepper of ``method = "auto"``.
 AUTO_EXPLICIT = "dop853"
 #: Raised whenever the engine's results for an unchanged study spec change (2: DOP853 as the
-#: explicit stepper of "auto", Simpson window means, turn-limited steps). Stored in a study's
+#: explicit stepper of "auto", Simpson window means, turn-limited steps; 3: the 3-D right-hand
+#: side's frame changes reordered, 3-D results differ in rounding). Stored in a study's
 #: manifest: a dataset of another revision is not resumed, so no dataset mixes two engines.
-ENGINE_REVISION = 2
+ENGINE_REVISION = 3
 #: Classification settings and their defaults (documented in the README).
 CLASSIFICATION_DEFAULTS = {
     "transient": 20.0,

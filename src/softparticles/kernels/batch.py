@@ -263,7 +263,7 @@ def _oscillation_amplitudes(count, ev_theta, ev_min):
     return amp_last, amp_prev
 
 
-@jit
+@jit(allocates=True)
 def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout,
                    iout):
     """Integrate and classify one case, writing ``FLOAT_FIELDS``/``INT_FIELDS`` into the rows.
@@ -643,25 +643,25 @@ def _run_batch_kernel(dim, explicit, g, aspect_b, aspect_c, angles, l0, settings
 
 # One specialisation per dimension and explicit stepper: called with constants, ``dim`` and
 # ``explicit`` are typed as literals down the whole call tree, so the other branches are pruned
-# at compile time (the 2-D loop then calls no 3-D code, and its reference counting can be
-# optimised away), and only the variants a study uses get compiled. Constants rather than
-# ``numba.literally``: that retries an int64 compilation on every Python call.
-@jit
+# at compile time (the 2-D loop then calls no 3-D code), and only the variants a study uses get
+# compiled. Constants rather than ``numba.literally``: that retries an int64 compilation on every
+# Python call.
+@jit(allocates=True)
 def _run_batch_2d(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
     _run_batch_kernel(2, STEPPER_DOP853, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
 
 
-@jit
+@jit(allocates=True)
 def _run_batch_3d(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
     _run_batch_kernel(3, STEPPER_DOP853, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
 
 
-@jit
+@jit(allocates=True)
 def _run_batch_2d_dopri5(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
     _run_batch_kernel(2, STEPPER_DOPRI5, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
 
 
-@jit
+@jit(allocates=True)
 def _run_batch_3d_dopri5(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
     _run_batch_kernel(3, STEPPER_DOPRI5, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
 

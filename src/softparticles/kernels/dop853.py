@@ -299,8 +299,9 @@ def dop853_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, f_sta
     y_new, y_tmp : float64[n]
         Output state and scratch.
     f_stage : float64[n]
-        Each stage's derivative is evaluated here, then copied into its row of ``k`` (a row
-        view as the output would cost reference counting per stage). On return: f(y_new).
+        Each stage's derivative is evaluated here, then copied into its row of ``k`` (chosen
+        when the kernels were reference counted and a row view cost an incref/decref pair per
+        stage; not re-measured since). On return: f(y_new).
     rtol, atol : float
     """
     for s in range(1, N_STAGES):

@@ -327,7 +327,7 @@ def attempt_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, f_stage
     return STEP_ACCEPTED, h, h_next, last
 
 
-@jit
+@jit(allocates=True)
 def new_controller():
     """Fresh ``(control, counts)`` arrays for :func:`attempt_step`."""
     control = np.zeros(3)

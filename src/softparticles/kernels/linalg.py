@@ -117,6 +117,62 @@ def from_frame(q, m, out, n):
 
 
 @jit
+def to_frame3(q, m, out):
+    """``out = Q^T M Q`` for a general 3x3 ``M`` as two products (90 flops, not 243)."""
+    for j in range(3):
+        # Column j of M Q, then Q^T times it.
+        t0 = m[0, 0] * q[0, j] + m[0, 1] * q[1, j] + m[0, 2] * q[2, j]
+        t1 = m[1, 0] * q[0, j] + m[1, 1] * q[1, j] + m[1, 2] * q[2, j]
+        t2 = m[2, 0] * q[0, j] + m[2, 1] * q[1, j] + m[2, 2] * q[2, j]
+        for i in range(3):
+            out[i, j] = q[0, i] * t0 + q[1, i] * t1 + q[2, i] * t2
+
+
+@jit
+def sym_to_frame3(q, m, out):
+    """``out = Q^T M Q`` for a symmetric 3x3 ``M``: only the upper triangle is formed (75 flops).
+
+    ``out`` is filled symmetric; ``m``'s upper triangle is read.
+    """
+    m00, m11, m22 = m[0, 0], m[1, 1], m[2, 2]
+    m01, m02, m12 = m[0, 1], m[0, 2], m[1, 2]
+    for j in range(3):
+        t0 = m00 * q[0, j] + m01 * q[1, j] + m02 * q[2, j]
+        t1 = m01 * q[0, j] + m11 * q[1, j] + m12 * q[2, j]
+        t2 = m02 * q[0, j] + m12 * q[1, j] + m22 * q[2, j]
+        for i in range(j + 1):
+            v = q[0, i] * t0 + q[1, i] * t1 + q[2, i] * t2
+            out[i, j] = v
+            out[j, i] = v
+
+
+@jit
+def sym_from_frame3_packed(q, m, y, offset):
+    """``Q M Q^T`` for a symmetric 3x3 ``M`` (upper triangle read), packed into ``y[offset:]``.
+
+    The unique components in the order (11, 22, 33, 12, 13, 23) of ``model.pack_sym3``.
+    """
+    m00, m11, m22 = m[0, 0], m[1, 1], m[2, 2]
+    m01, m02, m12 = m[0, 1], m[0, 2], m[1, 2]
+    # Columns of M Q^T: t_j = M (row j of Q).
+    t00 = m00 * q[0, 0] + m01 * q[0, 1] + m02 * q[0, 2]
+    t10 = m01 * q[0, 0] + m11 * q[0, 1] + m12 * q[0, 2]
+    t20 = m02 * q[0, 0] + m12 * q[0, 1] + m22 * q[0, 2]
+    t01 = m00 * q[1, 0] + m01 * q[1, 1] + m02 * q[1, 2]
+    t11 = m01 * q[1, 0] + m11 * q[1, 1] + m12 * q[1, 2]
+    t21 = m02 * q[1, 0] + m12 * q[1, 1] + m22 * q[1, 2]
+    t02 = m00 * q[2, 0] + m01 * q[2, 1] + m02 * q[2, 2]
+    t12 = m01 * q[2, 0] + m11 * q[2, 1] + m12 * q[2, 2]
+    t22 = m02 * q[2, 0] + m12 * q[2, 1] + m22 * q[2, 2]
+    y[offset] = q[0, 0] * t00 + q[0, 1] * t10 + q[0, 2] * t20
+    y[offset + 1] = q[1, 0] * t01 + q[1, 1] * t11 + q[1, 2] * t21
+    y[offset + 2] = q[2, 0] * t02 + q[2, 1] * t12 + q[2, 2] * t22
+    y[offset + 3] = q[0, 0] * t01 + q[0, 1] * t11 + q[0, 2] * t21
+    y[offset + 4] = q[0, 0] * t02 + q[0, 1] * t12 + q[0, 2] * t22
+    y[offset + 5] = q[1, 0] * t02 + q[1, 1] * t12 + q[1, 2] * t22
+
+
+@jit
 def solve3(m, r, out):
     """Solve the 3x3 system ``m @ out = r`` by Cramer's rule (m well conditioned here)."""
     c00 = m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1]

@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from .._jit import jit
-from .linalg import eigh3_fast, from_frame, solve3, to_frame
+from .linalg import eigh3_fast, solve3, sym_from_frame3_packed, sym_to_frame3, to_frame3
 from .shape_tensors import (
     PAIR_I,
     PAIR_J,
@@ -45,7 +45,7 @@ N_STATE_3D = 12
 N_STATE_2D = 6
 
 
-@jit
+@jit(allocates=True)
 def new_workspace():
     """Scratch arrays for one right-hand side (allocate once per thread, reuse every step).
 
@@ -75,12 +75,16 @@ def new_workspace():
 
 
 @jit
-def _d_coth_half(d):
-    """``d * coth(d / 2)``, its limit 2 at d = 0 taken by the Taylor series."""
+def _d_coth_half(d, exp_i, exp_j):
+    """``d * coth(d / 2)`` for ``d = mu_i - mu_j``, given ``exp_i / exp_j = exp(d)``.
+
+    From the exponentials the RHS already has (no tanh); the limit 2 at d = 0 by the Taylor
+    series, where the difference of the exponentials would cancel.
+    """
     if abs(d) < 1e-3:
         d2 = d * d
         return 2.0 + d2 / 6.0 - d2 * d2 / 360.0
-    return d / math.tanh(0.5 * d)
+    return d * (exp_i + exp_j) / (exp_i - exp_j)
 
 
 @jit
@@ -170,8 +174,8 @@ def rhs_3d(y, dydt, l0, two_over_g, pr_method, ws):
     else:
         shape_coefficients_3d(s1, p, ps, rs, s2, s3)
 
-    to_frame(q, l0, x, 3)  # L0' (D0' + W0')
-    to_frame(q, tau, t_p, 3)  # tau'
+    to_frame3(q, l0, x)  # L0' (D0' + W0')
+    sym_to_frame3(q, tau, t_p)  # tau'
 
     # (3.19), diagonal: (delta_ik - 2 P_iikk) D'_kk = D0'_ii - P_iikk tau'_kk.
     for i in range(3):
@@ -184,6 +188,7 @@ def rhs_3d(y, dydt, l0, two_over_g, pr_method, ws):
     for i in range(3):
         d_p[i, i] = s3[i]
         w_p[i, i] = 0.0
+        dpsi[i, i] = 2.0 * s3[i]
 
     for k in range(3):
         i = PAIR_I[k]
@@ -199,23 +204,21 @@ def rhs_3d(y, dydt, l0, two_over_g, pr_method, ws):
         w_p[i, j] = w_ij
         w_p[j, i] = -w_ij
         dmu = mu[i] - mu[j]
-        dpsi[i, j] = d_ij * _d_coth_half(dmu) - w_ij * dmu
-        dpsi[j, i] = dpsi[i, j]
-    for i in range(3):
-        dpsi[i, i] = 2.0 * d_p[i, i]
+        dpsi[i, j] = d_ij * _d_coth_half(dmu, s1[i], s1[j]) - w_ij * dmu  # upper triangle
 
-    # (4.4) in the principal frame, L' = D' + W'.
+    # (4.4) in the principal frame, L' = D' + W'; symmetric, so the upper triangle only.
     for i in range(3):
         for j in range(3):
+            x[i, j] = d_p[i, j] + w_p[i, j]  # x (L0') is not needed any more: now L'
+    for i in range(3):
+        for j in range(i, 3):
             acc = two_over_g * d_p[i, j]
             for k in range(3):
-                acc += (d_p[i, k] + w_p[i, k]) * t_p[k, j] + t_p[i, k] * (d_p[j, k] + w_p[j, k])
+                acc += x[i, k] * t_p[k, j] + t_p[i, k] * x[j, k]
             dtau[i, j] = acc
 
-    from_frame(q, dpsi, psi, 3)
-    pack_sym3(psi, dydt, 0)
-    from_frame(q, dtau, tau, 3)
-    pack_sym3(tau, dydt, 6)
+    sym_from_frame3_packed(q, dpsi, dydt, 0)
+    sym_from_frame3_packed(q, dtau, dydt, 6)
 
 
 @jit

@@ -44,7 +44,8 @@ derivative at the new point. After a rejected step the Jacobian at the same ``y0
 with :func:`rodas4_step_with_jacobian` (6 evaluations).
 
 All work arrays are passed in (:func:`new_rosenbrock_workspace`): a step allocates nothing,
-and the stage array is indexed elementwise (no row views, which cost refcounting in numba).
+and the stage array is indexed elementwise (no row views: they cost reference counting when the
+kernels were compiled with it).
 
 Notes for the caller
 --------------------
@@ -118,7 +119,7 @@ ERR_ACC_FLOOR = 1e-2  # rodas.f: ERRACC = MAX(1.0D-2, ERR)
 SINGULAR_PIVOT_REL = 64.0
 
 
-@jit
+@jit(allocates=True)
 def new_rosenbrock_workspace(n):
     """Scratch arrays for :func:`rodas4_step` on an n-dimensional state.
 
@@ -437,7 +438,7 @@ def rodas4_step(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol, atol, rws, y
     return err, n_jac + n_stage
 
 
-@jit
+@jit(allocates=True)
 def new_rodas_controller():
     """Fresh controller state, float64[5].
 

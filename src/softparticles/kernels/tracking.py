@@ -250,7 +250,7 @@ def eig_log_shape(dim, y, m, q, mu):
         eigh3_fast(m, mu, q)
 
 
-@jit
+@jit(allocates=True)
 def new_tracking_workspace():
     """Scratch for :func:`follow_labels`: ``(y, m, q, mu, e_try, mu_try)``."""
     return (np.empty(12), np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((3, 3)),

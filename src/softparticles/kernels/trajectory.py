@@ -51,7 +51,7 @@ def _record(dim, ws, y_at, e_row, mu_row, theta, row, y_out, frame_out, mu_out, 
             xi_out[row, r, c] = tau[r, c] - 2.0 * tmp[r, c]
 
 
-@jit
+@jit(allocates=True)
 def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rtol, atol, h_max,
                           max_steps, h_fixed, y_out, frame_out, mu_out, xi_out, theta_out, stats,
                           stepper):
@@ -199,12 +199,12 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
 
 
 # One specialisation per dimension, as for the batch kernel (see batch.run_batch).
-@jit
+@jit(allocates=True)
 def _trajectory_2d(*args):
     return _integrate_trajectory(2, *args)
 
 
-@jit
+@jit(allocates=True)
 def _trajectory_3d(*args):
     return _integrate_trajectory(3, *args)
 
