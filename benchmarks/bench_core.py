@@ -44,7 +44,7 @@ from softparticles.api import initial_state, simulate
 from softparticles.flows import named_velocity_gradient
 from softparticles.kernels.linalg import (
     eigh3_fast,
-    sym_from_frame3_packed,
+    sym_from_frame3,
     sym_to_frame3,
     to_frame3,
 )
@@ -52,6 +52,7 @@ from softparticles.kernels.model import (
     PR_CLOSED_FORM,
     PR_QUADRATURE,
     new_workspace,
+    pack_sym3,
     rhs_2d,
     rhs_3d,
     unpack_sym3,
@@ -247,6 +248,7 @@ def _loop_frames(states, frames, l0, n_sweeps):
     tau = np.empty((3, 3))
     a = np.empty((3, 3))
     b = np.empty((3, 3))
+    c = np.empty((3, 3))
     out = np.empty(12)
     acc = 0.0
     for _ in range(n_sweeps):
@@ -256,8 +258,10 @@ def _loop_frames(states, frames, l0, n_sweeps):
             unpack_sym3(states[n], 6, tau)
             to_frame3(q, l0, a)
             sym_to_frame3(q, tau, b)
-            sym_from_frame3_packed(q, a, out, 0)
-            sym_from_frame3_packed(q, b, out, 6)
+            sym_from_frame3(q, a, c)
+            pack_sym3(c, out, 0)
+            sym_from_frame3(q, b, c)
+            pack_sym3(c, out, 6)
             acc += out[3] + out[11]
     return acc
 
@@ -445,7 +449,7 @@ def bench_rhs(rng, settings, naive):
          time_compiled_loop(_loop_exp_axes, (states.mu,), n, settings)),
         ("shape_coefficients_3d at the states' axes",
          time_compiled_loop(_loop_closed_form_3d, (x_states,), n, settings)),
-        ("4 frame changes (to_frame3, sym_to_frame3, sym_from_frame3_packed x2)",
+        ("4 frame changes (to_frame3, sym_to_frame3, sym_from_frame3 + pack_sym3 x2)",
          time_compiled_loop(_loop_frames, (states.y, states.frames, SHEAR), n, settings)),
     ]
     near = np.zeros(n, dtype=bool)

@@ -1,7 +1,14 @@
 import numpy as np
 import pytest
 
-from softparticles.kernels.linalg import eigh3, eigh3_fast, from_frame, solve3, to_frame
+from softparticles.kernels.linalg import (
+    eigh3,
+    eigh3_fast,
+    solve3,
+    sym_from_frame3,
+    sym_to_frame3,
+    to_frame3,
+)
 
 
 def _random_rotation(rng):
@@ -34,16 +41,27 @@ def test_eigh3_reconstructs_and_is_a_rotation(solver, eigenvalues):
         np.testing.assert_allclose(np.sort(w), np.sort(eigenvalues), atol=1e-14 * scale)
 
 
-def test_frame_changes_are_inverse_and_solve3():
+def test_frame_changes_match_numpy_and_are_inverse_and_solve3():
     rng = np.random.default_rng(4)
-    q = _random_rotation(rng)
-    m = rng.normal(size=(3, 3))
-    out = np.zeros((3, 3))
-    back = np.zeros((3, 3))
-    to_frame(q, m, out, 3)
-    np.testing.assert_allclose(out, q.T @ m @ q, atol=1e-15)
-    from_frame(q, out, back, 3)
-    np.testing.assert_allclose(back, m, atol=1e-14)
+    for _ in range(10):
+        q = _random_rotation(rng)
+        m = rng.normal(size=(3, 3))
+        sym = m + m.T
+        out = np.full((3, 3), np.nan)
+        to_frame3(q, m, out)
+        np.testing.assert_allclose(out, q.T @ m @ q, atol=1e-14)
+        sym_to_frame3(q, sym, out)
+        np.testing.assert_allclose(out, q.T @ sym @ q, atol=1e-14)
+        assert np.array_equal(out, out.T)
+        back = np.full((3, 3), np.nan)
+        sym_from_frame3(q, out, back)
+        np.testing.assert_allclose(back, sym, atol=1e-14)
+        np.testing.assert_allclose(back, q @ out @ q.T, atol=1e-14)
+        assert np.array_equal(back, back.T)
+        # The symmetric variants read the upper triangle only.
+        lower_garbage = np.triu(sym) + np.tril(rng.normal(size=(3, 3)), -1)
+        sym_to_frame3(q, lower_garbage, out)
+        np.testing.assert_allclose(out, q.T @ sym @ q, atol=1e-14)
     a = rng.normal(size=(3, 3)) + 3 * np.eye(3)
     r = rng.normal(size=3)
     x = np.zeros(3)

@@ -6,7 +6,6 @@ import scipy.integrate as si
 
 import naive
 from helpers import SHEAR, SYM3, pack_state, random_rotation
-from softparticles.kernels.linalg import from_frame
 from softparticles.kernels.model import new_workspace, rhs_2d, rhs_3d
 
 
@@ -55,10 +54,8 @@ def test_strain_rate_vorticity_and_stress_rate_match_reference(dim):
             dydt = np.zeros_like(y)
             ws = new_workspace()
             kernel(y, dydt, l0_3, 2.0 / G, 0, ws)
-            d_lab = np.zeros((3, 3))
-            w_lab = np.zeros((3, 3))
-            from_frame(ws[0], ws[2], d_lab, 3)
-            from_frame(ws[0], ws[3], w_lab, 3)
+            d_lab = ws[0] @ ws[2] @ ws[0].T
+            w_lab = ws[0] @ ws[3] @ ws[0].T
             scale = 1.0 + np.max(np.abs(tau))
             np.testing.assert_allclose(d_lab[:dim, :dim], ref["D"], atol=1e-12 * scale)
             np.testing.assert_allclose(w_lab[:dim, :dim], ref["W"], atol=1e-12 * scale)

@@ -50,7 +50,7 @@ from .dopri5 import (
     store_row,
 )
 from .events import locate_theta_level, locate_theta_maximum, theta_rate_from_eig
-from .linalg import copy_matrix, copy_vector, from_frame, to_frame
+from .linalg import copy_matrix, copy_vector, sym_from_frame3, sym_to_frame3
 from .model import new_workspace, rhs, unpack_stress
 from .rosenbrock import attempt_rodas_step, new_rodas_controller, new_rosenbrock_workspace
 from .tracking import (
@@ -161,7 +161,7 @@ def initial_case_state(dim, aspect_b, aspect_c, theta, phi, psi, y0, e0, mu0):
 @jit
 def _signals(dim, q, d_p, y, mu_lab, theta, d0_12, sig, tau, xi):
     """Signals at a state whose RHS has just been evaluated (principal axes q, D^p there)."""
-    from_frame(q, d_p, xi, 3)  # D^p in the lab frame
+    sym_from_frame3(q, d_p, xi)  # D^p in the lab frame
     unpack_stress(dim, y, tau)
     for r in range(3):
         for c in range(3):
@@ -615,7 +615,7 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
     fout[F_THETA_FINAL + 1] = math.asin(max(-1.0, min(1.0, e[2, 0]))) if dim == 3 else math.nan
     fout[F_THETA_FINAL + 2] = math.atan2(e[2, 1], e[2, 2]) if dim == 3 else math.nan
     unpack_stress(dim, y, tau)
-    to_frame(e, tau, xi, 3)
+    sym_to_frame3(e, tau, xi)
     fout[F_TAU_FINAL] = xi[0, 0]
     fout[F_TAU_FINAL + 1] = xi[1, 1]
     fout[F_TAU_FINAL + 2] = xi[2, 2] if dim == 3 else math.nan

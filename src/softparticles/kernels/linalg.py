@@ -91,32 +91,6 @@ def copy_matrix(src, dst):
 
 
 @jit
-def to_frame(q, m, out, n):
-    """``out = Q^T M Q`` on the leading n x n block (components of M in the frame Q)."""
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for a in range(n):
-                qa_i = q[a, i]
-                for b in range(n):
-                    acc += qa_i * m[a, b] * q[b, j]
-            out[i, j] = acc
-
-
-@jit
-def from_frame(q, m, out, n):
-    """``out = Q M Q^T`` on the leading n x n block (frame components back to the lab)."""
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for a in range(n):
-                qi_a = q[i, a]
-                for b in range(n):
-                    acc += qi_a * m[a, b] * q[j, b]
-            out[i, j] = acc
-
-
-@jit
 def to_frame3(q, m, out):
     """``out = Q^T M Q`` for a general 3x3 ``M`` as two products (90 flops, not 243)."""
     for j in range(3):
@@ -147,29 +121,22 @@ def sym_to_frame3(q, m, out):
 
 
 @jit
-def sym_from_frame3_packed(q, m, y, offset):
-    """``Q M Q^T`` for a symmetric 3x3 ``M`` (upper triangle read), packed into ``y[offset:]``.
+def sym_from_frame3(q, m, out):
+    """``out = Q M Q^T`` for a symmetric 3x3 ``M`` (upper triangle read), 75 flops.
 
-    The unique components in the order (11, 22, 33, 12, 13, 23) of ``model.pack_sym3``.
+    ``out`` is filled symmetric.
     """
     m00, m11, m22 = m[0, 0], m[1, 1], m[2, 2]
     m01, m02, m12 = m[0, 1], m[0, 2], m[1, 2]
-    # Columns of M Q^T: t_j = M (row j of Q).
-    t00 = m00 * q[0, 0] + m01 * q[0, 1] + m02 * q[0, 2]
-    t10 = m01 * q[0, 0] + m11 * q[0, 1] + m12 * q[0, 2]
-    t20 = m02 * q[0, 0] + m12 * q[0, 1] + m22 * q[0, 2]
-    t01 = m00 * q[1, 0] + m01 * q[1, 1] + m02 * q[1, 2]
-    t11 = m01 * q[1, 0] + m11 * q[1, 1] + m12 * q[1, 2]
-    t21 = m02 * q[1, 0] + m12 * q[1, 1] + m22 * q[1, 2]
-    t02 = m00 * q[2, 0] + m01 * q[2, 1] + m02 * q[2, 2]
-    t12 = m01 * q[2, 0] + m11 * q[2, 1] + m12 * q[2, 2]
-    t22 = m02 * q[2, 0] + m12 * q[2, 1] + m22 * q[2, 2]
-    y[offset] = q[0, 0] * t00 + q[0, 1] * t10 + q[0, 2] * t20
-    y[offset + 1] = q[1, 0] * t01 + q[1, 1] * t11 + q[1, 2] * t21
-    y[offset + 2] = q[2, 0] * t02 + q[2, 1] * t12 + q[2, 2] * t22
-    y[offset + 3] = q[0, 0] * t01 + q[0, 1] * t11 + q[0, 2] * t21
-    y[offset + 4] = q[0, 0] * t02 + q[0, 1] * t12 + q[0, 2] * t22
-    y[offset + 5] = q[1, 0] * t02 + q[1, 1] * t12 + q[1, 2] * t22
+    for j in range(3):
+        # M times row j of Q, then row i of Q times that.
+        t0 = m00 * q[j, 0] + m01 * q[j, 1] + m02 * q[j, 2]
+        t1 = m01 * q[j, 0] + m11 * q[j, 1] + m12 * q[j, 2]
+        t2 = m02 * q[j, 0] + m12 * q[j, 1] + m22 * q[j, 2]
+        for i in range(j + 1):
+            v = q[i, 0] * t0 + q[i, 1] * t1 + q[i, 2] * t2
+            out[i, j] = v
+            out[j, i] = v
 
 
 @jit

@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from .._jit import jit
-from .linalg import eigh3_fast, solve3, sym_from_frame3_packed, sym_to_frame3, to_frame3
+from .linalg import eigh3_fast, solve3, sym_from_frame3, sym_to_frame3, to_frame3
 from .shape_tensors import (
     PAIR_I,
     PAIR_J,
@@ -217,8 +217,10 @@ def rhs_3d(y, dydt, l0, two_over_g, pr_method, ws):
                 acc += x[i, k] * t_p[k, j] + t_p[i, k] * x[j, k]
             dtau[i, j] = acc
 
-    sym_from_frame3_packed(q, dpsi, dydt, 0)
-    sym_from_frame3_packed(q, dtau, dydt, 6)
+    sym_from_frame3(q, dpsi, psi)
+    pack_sym3(psi, dydt, 0)
+    sym_from_frame3(q, dtau, tau)
+    pack_sym3(tau, dydt, 6)
 
 
 @jit

@@ -22,7 +22,7 @@ from .dopri5 import (
     new_controller,
     store_row,
 )
-from .linalg import copy_matrix, copy_vector, from_frame
+from .linalg import copy_matrix, copy_vector, sym_from_frame3
 from .model import new_workspace, rhs, unpack_stress
 from .rosenbrock import attempt_rodas_step, new_rodas_controller, new_rosenbrock_workspace
 from .tracking import follow_labels, new_tracking_workspace, start_labels
@@ -44,7 +44,7 @@ def _record(dim, ws, y_at, e_row, mu_row, theta, row, y_out, frame_out, mu_out, 
     for i in range(y_at.shape[0]):
         y_out[row, i] = y_at[i]
     # Stress polarization (3.18) in the lab frame: Xi = tau - 2 D^p.
-    from_frame(q, d_p, tmp, 3)
+    sym_from_frame3(q, d_p, tmp)
     unpack_stress(dim, y_at, tau)
     for r in range(3):
         for c in range(3):
