@@ -283,6 +283,51 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
     fout : float64[len(FLOAT_FIELDS)]
     iout : int64[len(INT_FIELDS)]
     """
+    n = 6 if dim == 2 else 12
+    _integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout,
+                    iout, new_workspace(), new_tracking_workspace(), new_rosenbrock_workspace(n),
+                    new_rodas_controller(), new_controller(), _new_case_arrays(n))
+
+
+@jit(allocates=True)
+def _new_case_arrays(n):
+    """Uninitialised per-case arrays of :func:`_integrate_case`, in the order it unpacks them.
+
+    All are scratch or set before use, so two of the same type may trade places harmlessly.
+    """
+    return (
+        np.empty((N_STAGES_EXTENDED, n)),  # k: DOP853's stages; DOPRI5 uses the first 7 rows
+        np.empty((N_DENSE, n)),  # dense
+        np.empty(n), np.empty(n), np.empty(n), np.empty(n),  # y, y_new, y_tmp, yd_tmp
+        np.empty(n), np.empty(n), np.empty(n), np.empty(n),  # f_tmp, f_new, f_cur, y_mid
+        np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)),  # e, e_start, e_tmp
+        np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)),  # q_save, dp_save, m3
+        np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)),  # q3, tau, xi
+        np.empty(3), np.empty(3), np.empty(3), np.empty(3),  # mu_lab, mu_tmp, mu_save, v3
+        np.empty(1),  # theta
+        np.empty(N_SIG), np.empty(N_SIG), np.empty(N_SIG),  # sig, sig_prev, sig_mid
+        np.empty(N_SIG), np.empty(N_SIG),  # cum, window_mean
+        np.empty((2, EVENT_CAPACITY)), np.empty((2, EVENT_CAPACITY)),  # ev_t, ev_theta
+        np.empty((2, EVENT_CAPACITY)),  # ev_lnasp
+        np.empty((2, EVENT_CAPACITY, N_SIG)),  # ev_cum
+        np.empty((2, EVENT_CAPACITY, N_RANGE)),  # ev_min
+        np.empty((2, EVENT_CAPACITY, N_RANGE)),  # ev_max
+        np.empty((4, N_RANGE)), np.empty((4, N_RANGE)),  # run_min, run_max
+        np.empty((2, N_SIG)),  # cp_cum
+        np.empty(2), np.empty(2), np.empty(2),  # cp_t, cp_theta, cp_lnasp
+        np.empty(3, dtype=np.int64),  # established
+    )
+
+
+@jit
+def _integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout,
+                    iout, ws, tws, rws, rcontrol, controller, arrays):
+    """The body of :func:`integrate_case`, on arrays it was given (no reference counting).
+
+    ``ws``, ``tws``, ``rws``/``rcontrol`` and ``controller`` are the workspaces of the model,
+    the label tracking, RODAS4 and the explicit steppers; ``arrays`` from
+    :func:`_new_case_arrays`.
+    """
     t_end = settings[_T_END]
     rtol = settings[_RTOL]
     atol = settings[_ATOL]
@@ -302,59 +347,25 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
     two_over_g = 2.0 / g
     d0_12 = 0.5 * (l0[0, 1] + l0[1, 0])
 
-    n = 6 if dim == 2 else 12
-    ws = new_workspace()
-    # Bound once: taking them from the tuple inside the loop would cost refcounting per step.
+    (k, dense, y, y_new, y_tmp, yd_tmp, f_tmp, f_new, f_cur, y_mid, e, e_start, e_tmp, q_save,
+     dp_save, m3, q3, tau, xi, mu_lab, mu_tmp, mu_save, v3, theta, sig, sig_prev, sig_mid, cum,
+     window_mean, ev_t, ev_theta, ev_lnasp, ev_cum, ev_min, ev_max, run_min, run_max, cp_cum,
+     cp_t, cp_theta, cp_lnasp, established) = arrays
+    control, counts = controller
+    # Bound once: taking them from the tuple inside the loop would cost a load per step.
     q_rhs, mu_rhs, dp_rhs = ws[0], ws[1], ws[2]
-    tws = new_tracking_workspace()
-    k = np.empty((N_STAGES_EXTENDED, n))  # DOP853's stages; DOPRI5 uses the first 7 rows
-    y = np.empty(n)
-    y_new = np.empty(n)
-    y_tmp = np.empty(n)
-    yd_tmp = np.empty(n)
-    f_tmp = np.empty(n)
-    f_new = np.empty(n)
-    dense = np.empty((N_DENSE, n))
-    f_cur = np.empty(n)  # f(y), the first stage of both steppers
-    rws = new_rosenbrock_workspace(n)
-    rcontrol = new_rodas_controller()
-    e = np.empty((3, 3))
-    e_start = np.empty((3, 3))
-    e_tmp = np.empty((3, 3))
-    mu_lab = np.empty(3)
-    mu_tmp = np.empty(3)
-    q_save = np.empty((3, 3))
-    mu_save = np.empty(3)
-    m3 = np.empty((3, 3))
-    q3 = np.empty((3, 3))
-    v3 = np.empty(3)
-    tau = np.empty((3, 3))
-    xi = np.empty((3, 3))
-    theta = np.empty(1)
-    sig = np.empty(N_SIG)
-    sig_prev = np.empty(N_SIG)
-    sig_mid = np.empty(N_SIG)
-    y_mid = np.empty(n)
-    dp_save = np.empty((3, 3))
-    cum = np.zeros(N_SIG)
-    window_mean = np.empty(N_SIG)
-    ev_t = np.empty((2, EVENT_CAPACITY))
-    ev_theta = np.empty((2, EVENT_CAPACITY))
-    ev_lnasp = np.empty((2, EVENT_CAPACITY))
-    ev_cum = np.empty((2, EVENT_CAPACITY, N_SIG))
-    ev_min = np.empty((2, EVENT_CAPACITY, N_RANGE))
-    ev_max = np.empty((2, EVENT_CAPACITY, N_RANGE))
-    run_min = np.full((4, N_RANGE), math.inf)  # rows: HALF, OSC, final window, steady
-    run_max = np.full((4, N_RANGE), -math.inf)
-    cp_t = np.full(2, math.nan)  # checkpoints: final window, steady
-    cp_cum = np.zeros((2, N_SIG))
-    cp_theta = np.zeros(2)
-    cp_lnasp = np.zeros(2)
+    cum.fill(0.0)
+    run_min.fill(math.inf)  # rows: HALF, OSC, final window, steady
+    run_max.fill(-math.inf)
+    cp_t.fill(math.nan)  # checkpoints: final window, steady
+    cp_cum.fill(0.0)
+    cp_theta.fill(0.0)
+    cp_lnasp.fill(0.0)
+    established.fill(0)
 
     initial_case_state(dim, aspect_b, aspect_c, theta0, phi0, psi0, y, e, mu_lab)
     rhs(dim, y, f_cur, l0, two_over_g, 0, ws)
     store_row(f_cur, k, 0)
-    established = np.zeros(3, dtype=np.int64)
     theta[0] = start_labels(dim, e, mu_lab, established, q_rhs, mu_rhs, e_tmp, mu_tmp)
     _signals(dim, q_rhs, dp_rhs, y, mu_lab, theta[0], d0_12, sig_prev, tau, xi)
     _, rate_prev = theta_rate_from_eig(dim, q_rhs, mu_rhs, f_cur, e, theta[0], m3)
@@ -367,7 +378,6 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
         run_max[2, j] = sig_prev[j]
     final_window_open = False
 
-    control, counts = new_controller()
     counts[2] = 1  # f(y0)
     h = initial_step(dim, l0, two_over_g, 0, ws, y, f_cur, t_end, rtol, atol, y_tmp, f_tmp,
                      8 if eighth else 5)
