@@ -20,13 +20,16 @@ OUTPUT_ROOT = Path(__file__).resolve().parent / "output"
 
 
 def parse_args(name: str, description: str, argv=None) -> argparse.Namespace:
-    """``--quick``, ``--out DIR`` (default ``studies/output/<name>``), ``--threads N``."""
+    """The scripts' options: --quick, --out DIR, --threads N, --no-progress, --overwrite."""
     parser = argparse.ArgumentParser(prog=f"{name}.py", description=description)
     parser.add_argument("--quick", action="store_true", help="tiny version, for smoke tests")
     parser.add_argument("--out", type=Path, default=OUTPUT_ROOT / name,
                         help="output directory (default studies/output/%(prog)s)")
     parser.add_argument("--threads", type=int, default=None, help="numba threads")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="recompute when the output holds another study or engine revision "
+                             "(otherwise such a directory is refused and a matching one resumed)")
     return parser.parse_args(argv)
 
 
@@ -36,7 +39,7 @@ def run(spec: dict, out: Path, args: argparse.Namespace):
 
     start = time.perf_counter()
     data = sp.run_study(spec, out=out / "data", threads=args.threads,
-                        progress=not args.no_progress)
+                        progress=not args.no_progress, overwrite=args.overwrite)
     seconds = time.perf_counter() - start
     return sp.load(data), seconds
 

@@ -1,6 +1,7 @@
 """Smoke tests: the phase-diagram study scripts run end to end in --quick mode."""
 
 import importlib.util
+import json
 from pathlib import Path
 
 import pandas as pd
@@ -33,6 +34,21 @@ def test_quick_mode_writes_pictures_and_data(name, images, tmp_path):
     assert (tmp_path / "summary.md").read_text().startswith(f"# {name}")
     parts = list(tmp_path.rglob("part-*.parquet"))
     assert parts and len(pd.read_parquet(parts[0])) > 0
+
+
+def test_overwrite_recomputes_output_of_another_engine_revision(tmp_path):
+    module = _load("phase_flow_type")
+    args = ["--quick", "--no-progress", "--out", str(tmp_path)]
+    assert module.main(args) == 0
+    manifest_path = next(tmp_path.rglob("_manifest.json"))
+    manifest = json.loads(manifest_path.read_text())
+    manifest["engine_revision"] = manifest["engine_revision"] - 1  # as if written earlier
+    manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match="another revision of the engine"):
+        module.main(args)
+    assert module.main([*args, "--overwrite"]) == 0
+    rewritten = json.loads(manifest_path.read_text())
+    assert rewritten["engine_revision"] == manifest["engine_revision"] + 1
 
 
 def test_critical_g_is_the_first_stretching_case():
