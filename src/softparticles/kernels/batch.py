@@ -352,7 +352,7 @@ def _integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0
      window_mean, ev_t, ev_theta, ev_lnasp, ev_cum, ev_min, ev_max, run_min, run_max, cp_cum,
      cp_t, cp_theta, cp_lnasp, established) = arrays
     control, counts = controller
-    # Bound once: taking them from the tuple inside the loop would cost a load per step.
+    # The principal axes, log squared axes and D^p of the last RHS evaluation.
     q_rhs, mu_rhs, dp_rhs = ws[0], ws[1], ws[2]
     cum.fill(0.0)
     run_min.fill(math.inf)  # rows: HALF, OSC, final window, steady

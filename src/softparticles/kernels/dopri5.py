@@ -113,9 +113,9 @@ def dopri5_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, f_sta
     y_new, y_tmp : float64[n]
         Output state and scratch (``y_tmp`` is left holding the error estimate).
     f_stage : float64[n]
-        Each stage's derivative is evaluated here and copied into its row of ``k``: passing a
-        row view ``k[i]`` instead would cost a reference-count increment and decrement per
-        stage, which measured as a large share of a 2-D step. On return it holds f(y_new).
+        Each stage's derivative is evaluated here and copied into its row of ``k`` (chosen
+        when the kernels were reference counted and a row view ``k[i]`` cost an
+        incref/decref pair per stage; not re-measured since). On return it holds f(y_new).
     rtol, atol : float
         Tolerances of the error norm.
     """

@@ -77,7 +77,7 @@ def eigh3(m, w, v):
 
 @jit
 def copy_vector(src, dst):
-    """``dst[:] = src`` elementwise (a slice assignment would build and refcount views)."""
+    """``dst[:] = src`` elementwise, for 1-D arrays."""
     for i in range(src.shape[0]):
         dst[i] = src[i]
 
@@ -124,19 +124,9 @@ def sym_to_frame3(q, m, out):
 def sym_from_frame3(q, m, out):
     """``out = Q M Q^T`` for a symmetric 3x3 ``M`` (upper triangle read), 75 flops.
 
-    ``out`` is filled symmetric.
+    The frame change of :func:`sym_to_frame3` with ``Q^T`` (a view, no copy).
     """
-    m00, m11, m22 = m[0, 0], m[1, 1], m[2, 2]
-    m01, m02, m12 = m[0, 1], m[0, 2], m[1, 2]
-    for j in range(3):
-        # M times row j of Q, then row i of Q times that.
-        t0 = m00 * q[j, 0] + m01 * q[j, 1] + m02 * q[j, 2]
-        t1 = m01 * q[j, 0] + m11 * q[j, 1] + m12 * q[j, 2]
-        t2 = m02 * q[j, 0] + m12 * q[j, 1] + m22 * q[j, 2]
-        for i in range(j + 1):
-            v = q[i, 0] * t0 + q[i, 1] * t1 + q[i, 2] * t2
-            out[i, j] = v
-            out[j, i] = v
+    sym_to_frame3(q.T, m, out)
 
 
 @jit
