@@ -259,74 +259,59 @@ def _offset(typingctx, ptr, k):
     return sig, codegen
 
 
-def workspace_layout():
-    """Shapes and offsets of the package's workspace inside the data array.
+def workspace_shape():
+    """Shape of the package's workspace (``new_workspace()``, one float64 array).
 
-    Read from ``new_workspace()`` itself, so a change of the workspace in the kernels is
-    followed automatically.
+    Read from ``new_workspace()`` itself, so that a change of the workspace in the kernels is
+    followed (or refused) here.
 
     Returns
     -------
-    layout : list of (int, tuple)
-        Offset into the data array and shape of every workspace array, in tuple order.
+    shape : tuple
     data_len : int
-        Length of one case's data array.
+        Length of one case's data array (header plus workspace).
     """
-    layout = []
-    offset = D_WORKSPACE
-    for arr in new_workspace():
-        if arr.dtype != np.float64 or not arr.flags.c_contiguous:
-            raise TypeError("workspace arrays must be C-contiguous float64 for the cfunc views")
-        layout.append((offset, tuple(arr.shape)))
-        offset += arr.size
-    return layout, offset
-
-
-def _cfunc_source(dim, layout, data_len, allocate):
-    """Source of the numbalsoda right-hand side: ``void(t, u*, du*, data*)``."""
-    n = 6 if dim == 2 else 12
-    if allocate:
-        ws = "new_workspace()"
-    else:
-        ws = "(" + ", ".join(f"carray(_offset(data, {off}), {shape})"
-                             for off, shape in layout) + ",)"
-    return "\n".join([
-        "def rhs_cfunc(t, u, du, data):",
-        f"    y = carray(u, ({n},))",
-        f"    dydt = carray(du, ({n},))",
-        f"    d = carray(data, ({data_len},))",
-        f"    d[{D_COUNTER}] += 1.0",
-        f"    l0 = carray(_offset(data, {D_L0}), (3, 3))",
-        f"    ws = {ws}",
-        f"    rhs({dim}, y, dydt, l0, d[{D_TWO_OVER_G}], {PR_CLOSED_FORM}, ws)",
-    ])
+    ws = new_workspace()
+    if not (isinstance(ws, np.ndarray) and ws.dtype == np.float64 and ws.flags.c_contiguous):
+        raise TypeError("the workspace must be one C-contiguous float64 array for the cfunc view")
+    return ws.shape, D_WORKSPACE + ws.size
 
 
 def make_cfunc(dim, allocate=False):
-    """Compile the numbalsoda right-hand side for ``dim``.
+    """Compile the numbalsoda right-hand side ``void(t, u*, du*, data*)`` for ``dim``.
 
     Parameters
     ----------
     dim : int
     allocate : bool
-        False: the workspace is a set of views into the case's data array (no allocation).
+        False: the workspace is a view into the case's data array (no allocation).
         True: ``new_workspace()`` is allocated in every call (kept to measure that cost).
 
     Returns
     -------
     numba cfunc
     """
-    layout, data_len = workspace_layout()
-    namespace = {"carray": numba.carray, "_offset": _offset, "rhs": rhs,
-                 "new_workspace": new_workspace}
-    # Generated so that the workspace tuple follows whatever new_workspace() returns.
-    exec(_cfunc_source(dim, layout, data_len, allocate), namespace)
-    return numba.cfunc(numbalsoda.lsoda_sig)(namespace["rhs_cfunc"])
+    n = 6 if dim == 2 else 12
+    ws_shape, data_len = workspace_shape()
+
+    def rhs_cfunc(t, u, du, data):
+        y = numba.carray(u, (n,))
+        dydt = numba.carray(du, (n,))
+        d = numba.carray(data, (data_len,))
+        d[D_COUNTER] += 1.0
+        l0 = numba.carray(_offset(data, D_L0), (3, 3))
+        if allocate:
+            ws = new_workspace()
+        else:
+            ws = numba.carray(_offset(data, D_WORKSPACE), ws_shape)
+        rhs(dim, y, dydt, l0, d[D_TWO_OVER_G], PR_CLOSED_FORM, ws)
+
+    return numba.cfunc(numbalsoda.lsoda_sig)(rhs_cfunc)
 
 
 def case_data(geoms):
     """Data arrays (one row per case) for the cfunc: 2/G, L0, a zero counter, scratch."""
-    _, data_len = workspace_layout()
+    _, data_len = workspace_shape()
     data = np.zeros((len(geoms), data_len))
     for i, geom in enumerate(geoms):
         data[i, D_TWO_OVER_G] = 2.0 / geom["G"]

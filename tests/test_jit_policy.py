@@ -22,7 +22,7 @@ pytestmark = pytest.mark.skipif(numba.config.DISABLE_JIT, reason="inspects compi
 
 # The kernels that allocate (workspace constructors, per-case drivers, entry points).
 ALLOCATING = {
-    "batch": {"integrate_case", "_new_case_arrays", "_run_batch_kernel", "_run_batch_2d",
+    "batch": {"new_case_scratch", "_new_case_arrays", "_run_batch_2d",
               "_run_batch_3d", "_run_batch_2d_dopri5", "_run_batch_3d_dopri5"},
     "dopri5": {"new_controller"},
     "model": {"new_workspace"},

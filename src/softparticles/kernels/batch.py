@@ -264,34 +264,23 @@ def _oscillation_amplitudes(count, ev_theta, ev_min):
 
 
 @jit(allocates=True)
-def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout,
-                   iout):
-    """Integrate and classify one case, writing ``FLOAT_FIELDS``/``INT_FIELDS`` into the rows.
+def new_case_scratch(n):
+    """Everything :func:`integrate_case` works in, for an n-dimensional state (6 or 12).
 
-    Parameters
-    ----------
-    dim : int
-    explicit : int
-        The explicit stepper, ``STEPPER_DOP853`` or ``STEPPER_DOPRI5``, for the cases that
-        ``settings`` do not send to RODAS4.
-    g, aspect_b, aspect_c, theta0, phi0, psi0 : float
-        Case inputs (angles in radians).
-    l0 : float64[3, 3]
-        Velocity gradient.
-    settings : float64[N_SETTINGS]
-        See ``softparticles.engine.settings_vector``.
-    fout : float64[len(FLOAT_FIELDS)]
-    iout : int64[len(INT_FIELDS)]
+    Returns
+    -------
+    tuple
+        ``(ws, tws, rws, rcontrol, controller, arrays)``: the workspaces of the model, the
+        label tracking, RODAS4 (and its controller) and the explicit steppers' controller, and
+        the per-case arrays of :func:`_new_case_arrays`. Pass it on as ``*scratch``.
     """
-    n = 6 if dim == 2 else 12
-    _integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout,
-                    iout, new_workspace(), new_tracking_workspace(), new_rosenbrock_workspace(n),
-                    new_rodas_controller(), new_controller(), _new_case_arrays(n))
+    return (new_workspace(), new_tracking_workspace(), new_rosenbrock_workspace(n),
+            new_rodas_controller(), new_controller(), _new_case_arrays(n))
 
 
 @jit(allocates=True)
 def _new_case_arrays(n):
-    """Uninitialised per-case arrays of :func:`_integrate_case`, in the order it unpacks them.
+    """Uninitialised per-case arrays of :func:`integrate_case`, in the order it unpacks them.
 
     All are scratch or set before use, so two of the same type may trade places harmlessly.
     """
@@ -320,13 +309,28 @@ def _new_case_arrays(n):
 
 
 @jit
-def _integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout,
-                    iout, ws, tws, rws, rcontrol, controller, arrays):
-    """The body of :func:`integrate_case`, on arrays it was given (no reference counting).
+def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout,
+                   iout, ws, tws, rws, rcontrol, controller, arrays):
+    """Integrate and classify one case, writing ``FLOAT_FIELDS``/``INT_FIELDS`` into the rows.
 
-    ``ws``, ``tws``, ``rws``/``rcontrol`` and ``controller`` are the workspaces of the model,
-    the label tracking, RODAS4 and the explicit steppers; ``arrays`` from
-    :func:`_new_case_arrays`.
+    Parameters
+    ----------
+    dim : int
+    explicit : int
+        The explicit stepper, ``STEPPER_DOP853`` or ``STEPPER_DOPRI5``, for the cases that
+        ``settings`` do not send to RODAS4.
+    g, aspect_b, aspect_c, theta0, phi0, psi0 : float
+        Case inputs (angles in radians).
+    l0 : float64[3, 3]
+        Velocity gradient.
+    settings : float64[N_SETTINGS]
+        See ``softparticles.engine.settings_vector``.
+    fout : float64[len(FLOAT_FIELDS)]
+    iout : int64[len(INT_FIELDS)]
+    ws, tws, rws, rcontrol, controller, arrays
+        Scratch, ``*new_case_scratch(n)``, fresh for each case (the controllers start from
+        their zeroed state). Nothing here allocates, so it compiles without reference
+        counting: its many array arguments then cost nothing per call of the inlined steppers.
     """
     t_end = settings[_T_END]
     rtol = settings[_RTOL]
@@ -353,7 +357,7 @@ def _integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0
      cp_t, cp_theta, cp_lnasp, established) = arrays
     control, counts = controller
     # The principal axes, log squared axes and D^p of the last RHS evaluation.
-    q_rhs, mu_rhs, dp_rhs = ws[0], ws[1], ws[2]
+    q_rhs, mu_rhs, dp_rhs = ws[0], ws[1, 0], ws[2]
     cum.fill(0.0)
     run_min.fill(math.inf)  # rows: HALF, OSC, final window, steady
     run_max.fill(-math.inf)
@@ -644,36 +648,52 @@ def _integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0
     iout[I_STEPPER] = STEPPER_RODAS4 if stiff else explicit
 
 
+# One prange entry point per dimension and explicit stepper, so that only the variants a study
+# uses get compiled. ``dim`` and ``explicit`` are constants in the loop body, so integrate_case
+# is typed and compiled with their literal values (a run-time dim made W2 13 % slower; numba
+# still types the other dimension's branches, as it prunes only comparisons with None).
+# The loop sits in the entry point itself because numba links, re-optimises and re-emits the
+# whole module of a callee at every level of the call tree: a wrapper level around
+# integrate_case costs about as much compile time as its first code generation (measured:
+# 49 -> 39 s cold for 2-D after removing a dim-generic prange kernel and a per-case shell).
 @jit_parallel
-def _run_batch_kernel(dim, explicit, g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    for i in numba.prange(g.shape[0]):
-        integrate_case(dim, explicit, g[i], aspect_b[i], aspect_c[i], angles[i, 0],
-                       angles[i, 1], angles[i, 2], l0[i], settings, fout[i], iout[i])
-
-
-# One specialisation per dimension and explicit stepper: called with constants, ``dim`` and
-# ``explicit`` are typed as literals down the whole call tree, so the other branches are pruned
-# at compile time (the 2-D loop then calls no 3-D code), and only the variants a study uses get
-# compiled. Constants rather than ``numba.literally``: that retries an int64 compilation on every
-# Python call.
-@jit(allocates=True)
 def _run_batch_2d(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    _run_batch_kernel(2, STEPPER_DOP853, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
+    for i in numba.prange(g.shape[0]):
+        integrate_case(2, STEPPER_DOP853, g[i], aspect_b[i], aspect_c[i], angles[i, 0],
+                       angles[i, 1], angles[i, 2], l0[i], settings, fout[i], iout[i],
+                       new_workspace(), new_tracking_workspace(),
+                       new_rosenbrock_workspace(6), new_rodas_controller(), new_controller(),
+                       _new_case_arrays(6))
 
 
-@jit(allocates=True)
+@jit_parallel
 def _run_batch_3d(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    _run_batch_kernel(3, STEPPER_DOP853, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
+    for i in numba.prange(g.shape[0]):
+        integrate_case(3, STEPPER_DOP853, g[i], aspect_b[i], aspect_c[i], angles[i, 0],
+                       angles[i, 1], angles[i, 2], l0[i], settings, fout[i], iout[i],
+                       new_workspace(), new_tracking_workspace(),
+                       new_rosenbrock_workspace(12), new_rodas_controller(), new_controller(),
+                       _new_case_arrays(12))
 
 
-@jit(allocates=True)
+@jit_parallel
 def _run_batch_2d_dopri5(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    _run_batch_kernel(2, STEPPER_DOPRI5, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
+    for i in numba.prange(g.shape[0]):
+        integrate_case(2, STEPPER_DOPRI5, g[i], aspect_b[i], aspect_c[i], angles[i, 0],
+                       angles[i, 1], angles[i, 2], l0[i], settings, fout[i], iout[i],
+                       new_workspace(), new_tracking_workspace(),
+                       new_rosenbrock_workspace(6), new_rodas_controller(), new_controller(),
+                       _new_case_arrays(6))
 
 
-@jit(allocates=True)
+@jit_parallel
 def _run_batch_3d_dopri5(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    _run_batch_kernel(3, STEPPER_DOPRI5, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)
+    for i in numba.prange(g.shape[0]):
+        integrate_case(3, STEPPER_DOPRI5, g[i], aspect_b[i], aspect_c[i], angles[i, 0],
+                       angles[i, 1], angles[i, 2], l0[i], settings, fout[i], iout[i],
+                       new_workspace(), new_tracking_workspace(),
+                       new_rosenbrock_workspace(12), new_rodas_controller(), new_controller(),
+                       _new_case_arrays(12))
 
 
 _KERNELS = {(2, False): _run_batch_2d, (3, False): _run_batch_3d,
@@ -722,4 +742,4 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     return fout, iout
 
 
-__all__ = ["FLOAT_FIELDS", "INT_FIELDS", "integrate_case", "run_batch"]
+__all__ = ["FLOAT_FIELDS", "INT_FIELDS", "integrate_case", "new_case_scratch", "run_batch"]

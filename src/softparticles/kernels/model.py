@@ -47,31 +47,19 @@ N_STATE_2D = 6
 
 @jit(allocates=True)
 def new_workspace():
-    """Scratch arrays for one right-hand side (allocate once per thread, reuse every step).
+    """Scratch for one right-hand side (allocate once per thread, reuse every step).
 
-    Returns a tuple ``(q, mu, d_p, w_p, psi, tau, x, y, dpsi, dtau, p, ps, rs, s1, s2, s3)``.
-    After :func:`rhs_3d`/:func:`rhs_2d`, ``q`` holds the principal axes (columns), ``mu`` the
-    logs of the squared semi-axes, ``d_p`` and ``w_p`` the particle strain rate and vorticity in
-    the principal frame.
+    Returns
+    -------
+    float64[16, 3, 3]
+        Slots ``0 q, 1 mu, 2 d_p, 3 w_p, 4 psi, 5 tau, 6 x, 7 y, 8 dpsi, 9 dtau, 10 p, 11 ps,
+        12 rs, 13 s1, 14 s2, 15 s3``; the vectors (mu, ps, rs, s1-s3) are row 0 of their slot.
+        After :func:`rhs_3d`/:func:`rhs_2d`, ``ws[0]`` holds the principal axes (columns),
+        ``ws[1, 0]`` the logs of the squared semi-axes, ``ws[2]`` and ``ws[3]`` the particle
+        strain rate and vorticity in the principal frame. One array rather than a tuple of
+        16, so that each of the many calls passes one array instead of 16.
     """
-    return (
-        np.zeros((3, 3)),
-        np.zeros(3),
-        np.zeros((3, 3)),
-        np.zeros((3, 3)),
-        np.zeros((3, 3)),
-        np.zeros((3, 3)),
-        np.zeros((3, 3)),
-        np.zeros((3, 3)),
-        np.zeros((3, 3)),
-        np.zeros((3, 3)),
-        np.zeros((3, 3)),
-        np.zeros(3),
-        np.zeros(3),
-        np.zeros(3),
-        np.zeros(3),
-        np.zeros(3),
-    )
+    return np.zeros((16, 3, 3))
 
 
 @jit
@@ -157,10 +145,12 @@ def rhs_3d(y, dydt, l0, two_over_g, pr_method, ws):
         ``2 / G`` (eq. 4.4).
     pr_method : int
         ``PR_CLOSED_FORM`` or ``PR_QUADRATURE``.
-    ws : tuple
+    ws : float64[16, 3, 3]
         From :func:`new_workspace`.
     """
-    q, mu, d_p, w_p, psi, tau, x, t_p, dpsi, dtau, p, ps, rs, s1, s2, s3 = ws
+    q, d_p, w_p, psi, tau, x, t_p, dpsi, dtau, p = (ws[0], ws[2], ws[3], ws[4], ws[5], ws[6],
+                                                    ws[7], ws[8], ws[9], ws[10])
+    mu, ps, rs, s1, s2, s3 = ws[1, 0], ws[11, 0], ws[12, 0], ws[13, 0], ws[14, 0], ws[15, 0]
     unpack_sym3(y, 0, psi)
     unpack_sym3(y, 6, tau)
     eigh3_fast(psi, mu, q)
@@ -273,7 +263,7 @@ def rhs_2d(y, dydt, l0, two_over_g, pr_method, ws):
     uniform signature (2-D always uses the closed form).
     """
     q = ws[0]
-    mu = ws[1]
+    mu = ws[1, 0]
     d_p = ws[2]
     w_p = ws[3]
     c2, s2, radius = principal_frame_2d(y[0], y[1], y[2], q, mu)

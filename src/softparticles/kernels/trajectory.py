@@ -118,7 +118,7 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
     rhs(dim, y, f_cur, l0, two_over_g, pr_method, ws)
     store_row(f_cur, k, 0)
     established = np.zeros(3, dtype=np.int64)
-    theta = np.array([start_labels(dim, e, mu_lab, established, ws[0], ws[1], e_tmp, mu_tmp)])
+    theta = np.array([start_labels(dim, e, mu_lab, established, ws[0], ws[1, 0], e_tmp, mu_tmp)])
 
     i_out = 0
     while i_out < n_out and t_out[i_out] <= 0.0:
@@ -162,7 +162,7 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
 
         t_new = t_end if last else t + h
         copy_matrix(ws[0], q_save)
-        copy_vector(ws[1], mu_save)
+        copy_vector(ws[1, 0], mu_save)
         if eighth and i_out < n_out and t_out[i_out] < t_new:
             # Output inside the step: the 7th-order extension instead of the Hermite cubic
             # (which is exact at the step's end).
@@ -174,7 +174,7 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
             dense_eval(s, h, y, dense, y_tmp)
             rhs(dim, y_tmp, f_tmp, l0, two_over_g, pr_method, ws)
             if s > s_done:
-                follow_labels(dim, h, y, dense, s_done, s, e, mu_lab, established, ws[0], ws[1],
+                follow_labels(dim, h, y, dense, s_done, s, e, mu_lab, established, ws[0], ws[1, 0],
                               theta, tws)
                 s_done = s
             _record(dim, ws, y_tmp, e, mu_lab, theta[0], i_out, y_out, frame_out, mu_out,
