@@ -7,7 +7,11 @@ caller would release a reference the kernel never took, and free memory still in
 from __future__ import annotations
 
 import importlib
+import os
 import pkgutil
+import subprocess
+import sys
+import textwrap
 
 import numba
 import numpy as np
@@ -22,7 +26,7 @@ pytestmark = pytest.mark.skipif(numba.config.DISABLE_JIT, reason="inspects compi
 
 # The kernels that allocate (workspace constructors, per-case drivers, entry points).
 ALLOCATING = {
-    "batch": {"new_case_scratch", "_new_case_arrays", "_run_batch_2d",
+    "batch": {"_new_case_arrays", "_run_batch_2d",
               "_run_batch_3d", "_run_batch_2d_dopri5", "_run_batch_3d_dopri5"},
     "dopri5": {"new_controller"},
     "model": {"new_workspace"},
@@ -93,3 +97,33 @@ def test_an_allocating_kernel_may_return_new_arrays():
         return np.arange(n) * 1.0
 
     assert ramp(3).tolist() == [0.0, 1.0, 2.0]
+
+
+def test_a_literal_dimension_compiles_only_that_dimensions_right_hand_side(tmp_path):
+    # In a fresh process with an empty cache: a kernel calling rhs(2, ...) must not type and
+    # compile rhs_3d (and its shape-tensor and eigen-solver callees); one with rhs(3, ...)
+    # not rhs_2d.
+    child = textwrap.dedent("""
+        import numba
+        import numpy as np
+        from softparticles.kernels.model import new_workspace, rhs, rhs_2d, rhs_3d
+
+        @numba.njit
+        def plane(y, dydt, l0, ws):
+            rhs(2, y, dydt, l0, 5.0, 0, ws)
+
+        @numba.njit
+        def space(y, dydt, l0, ws):
+            rhs(3, y, dydt, l0, 5.0, 0, ws)
+
+        l0 = np.zeros((3, 3))
+        l0[0, 1] = 1.0
+        plane(np.zeros(6), np.zeros(6), l0, new_workspace())
+        print(len(rhs_2d.signatures), len(rhs_3d.signatures))
+        space(np.zeros(12), np.zeros(12), l0, new_workspace())
+        print(len(rhs_2d.signatures), len(rhs_3d.signatures))
+    """)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    proc = subprocess.run([sys.executable, "-c", child], env=env, capture_output=True,
+                          text=True, timeout=600, check=True)
+    assert proc.stdout.split() == ["1", "0", "1", "1"]

@@ -264,21 +264,6 @@ def _oscillation_amplitudes(count, ev_theta, ev_min):
 
 
 @jit(allocates=True)
-def new_case_scratch(n):
-    """Everything :func:`integrate_case` works in, for an n-dimensional state (6 or 12).
-
-    Returns
-    -------
-    tuple
-        ``(ws, tws, rws, rcontrol, controller, arrays)``: the workspaces of the model, the
-        label tracking, RODAS4 (and its controller) and the explicit steppers' controller, and
-        the per-case arrays of :func:`_new_case_arrays`. Pass it on as ``*scratch``.
-    """
-    return (new_workspace(), new_tracking_workspace(), new_rosenbrock_workspace(n),
-            new_rodas_controller(), new_controller(), _new_case_arrays(n))
-
-
-@jit(allocates=True)
 def _new_case_arrays(n):
     """Uninitialised per-case arrays of :func:`integrate_case`, in the order it unpacks them.
 
@@ -328,9 +313,11 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
     fout : float64[len(FLOAT_FIELDS)]
     iout : int64[len(INT_FIELDS)]
     ws, tws, rws, rcontrol, controller, arrays
-        Scratch, ``*new_case_scratch(n)``, fresh for each case (the controllers start from
-        their zeroed state). Nothing here allocates, so it compiles without reference
-        counting: its many array arguments then cost nothing per call of the inlined steppers.
+        Scratch, fresh for each case (the controllers start from their zeroed state):
+        ``new_workspace()``, ``new_tracking_workspace()``, ``new_rosenbrock_workspace(n)``,
+        ``new_rodas_controller()``, ``new_controller()``, ``_new_case_arrays(n)`` with n = 6
+        in 2-D, 12 in 3-D. Nothing here allocates, so it compiles without reference counting:
+        its many array arguments then cost nothing per call of the inlined steppers.
     """
     t_end = settings[_T_END]
     rtol = settings[_RTOL]
@@ -742,4 +729,4 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     return fout, iout
 
 
-__all__ = ["FLOAT_FIELDS", "INT_FIELDS", "integrate_case", "new_case_scratch", "run_batch"]
+__all__ = ["FLOAT_FIELDS", "INT_FIELDS", "integrate_case", "run_batch"]

@@ -27,6 +27,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.core import types
+from numba.extending import overload
 
 from .._jit import jit
 from .linalg import eigh3_fast, solve3, sym_from_frame3, sym_to_frame3, to_frame3
@@ -337,8 +339,43 @@ def rhs_2d(y, dydt, l0, two_over_g, pr_method, ws):
 
 @jit
 def rhs(dim, y, dydt, l0, two_over_g, pr_method, ws):
-    """Dispatch to :func:`rhs_2d` or :func:`rhs_3d`."""
+    """Dispatch to :func:`rhs_2d` or :func:`rhs_3d`.
+
+    Compiled for a literal ``dim`` (as the batch kernels call it), only the chosen one is
+    typed and compiled, see :func:`_rhs_of_dim`.
+    """
+    _rhs_of_dim(dim, y, dydt, l0, two_over_g, pr_method, ws)
+
+
+def _rhs_of_dim(dim, y, dydt, l0, two_over_g, pr_method, ws):
+    """``rhs`` in Python (``NUMBA_DISABLE_JIT=1``); compiled code uses the overload below."""
     if dim == 2:
         rhs_2d(y, dydt, l0, two_over_g, pr_method, ws)
     else:
         rhs_3d(y, dydt, l0, two_over_g, pr_method, ws)
+
+
+@overload(_rhs_of_dim, prefer_literal=True, inline="always")
+def _rhs_of_dim_typed(dim, y, dydt, l0, two_over_g, pr_method, ws):
+    """Pick the kernel at typing time when ``dim`` is a literal.
+
+    numba types both branches of ``if dim == 2`` even for a literal ``dim`` (its branch pruning
+    resolves only comparisons with None), so a plain branch would make every 2-D kernel type
+    and compile rhs_3d with its shape-tensor and eigen-solver callees (about 5 s of a 2-D
+    batch kernel's cold compile). Inlined, so no call (and no reference counting) is added.
+    """
+    if isinstance(dim, types.IntegerLiteral):
+        chosen = rhs_2d if dim.literal_value == 2 else rhs_3d
+
+        def literal_impl(dim, y, dydt, l0, two_over_g, pr_method, ws):
+            chosen(y, dydt, l0, two_over_g, pr_method, ws)
+
+        return literal_impl
+
+    def runtime_impl(dim, y, dydt, l0, two_over_g, pr_method, ws):
+        if dim == 2:
+            rhs_2d(y, dydt, l0, two_over_g, pr_method, ws)
+        else:
+            rhs_3d(y, dydt, l0, two_over_g, pr_method, ws)
+
+    return runtime_impl
