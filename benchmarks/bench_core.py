@@ -63,7 +63,7 @@ from softparticles.kernels.shape_tensors import (
     shape_coefficients_3d,
     shape_coefficients_quadrature_3d,
 )
-from softparticles.kernels.trajectory import _trajectory_3d, integrate_trajectory
+from softparticles.kernels.trajectory import _integrate_trajectory, integrate_trajectory
 
 OUTPUT = ROOT / "benchmarks" / "output" / "core.md"
 SYM3 = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
@@ -390,7 +390,7 @@ def bench_first_call():
     t0 = time.perf_counter()
     simulate(0.4, t_end=1.0)
     second = time.perf_counter() - t0
-    stats = _trajectory_3d.stats  # the compiled 3-D entry point simulate calls
+    stats = _integrate_trajectory.stats  # the compiled kernel simulate calls
     return {
         "first": first,
         "second": second,
@@ -638,7 +638,7 @@ def bench_compile(child=CHILD, labels=("cold (empty NUMBA_CACHE_DIR)",
 # --------------------------------------------------------------------------------------------
 
 # Cached package kernels this run loads, directly or through the benchmark loops.
-CACHED_KERNELS = (_trajectory_3d, rhs_3d, rhs_2d, shape_coefficients_3d,
+CACHED_KERNELS = (_integrate_trajectory, rhs_3d, rhs_2d, shape_coefficients_3d,
                   shape_coefficients_quadrature_3d, shape_coefficients_2d, eigh3_fast)
 
 

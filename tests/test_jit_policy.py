@@ -32,7 +32,7 @@ ALLOCATING = {
     "model": {"new_workspace"},
     "rosenbrock": {"new_rosenbrock_workspace", "new_rodas_controller"},
     "tracking": {"new_tracking_workspace"},
-    "trajectory": {"_integrate_trajectory", "_trajectory_2d", "_trajectory_3d"},
+    "trajectory": {"_integrate_trajectory"},
 }
 
 

@@ -198,26 +198,19 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
     return status
 
 
-# One specialisation per dimension, as for the batch kernel (see batch.run_batch).
-@jit(allocates=True)
-def _trajectory_2d(*args):
-    return _integrate_trajectory(2, *args)
-
-
-@jit(allocates=True)
-def _trajectory_3d(*args):
-    return _integrate_trajectory(3, *args)
-
-
 def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rtol, atol, h_max,
                          max_steps, h_fixed, y_out, frame_out, mu_out, xi_out, theta_out, stats,
                          stepper=STEPPER_DOPRI5):
     """Integrate from t = 0 to ``t_out[-1]`` and fill one output row per time in ``t_out``.
 
-    Calls the compiled kernel specialised for ``dim`` (2 or 3); the arguments are those of
-    :func:`_integrate_trajectory`, whose docstring documents them. Returns the status code.
+    The arguments are those of :func:`_integrate_trajectory`, whose docstring documents them.
+    Returns the status code. Unlike the batch kernels, this one takes ``dim`` at run time: one
+    compile serves both dimensions, and it has no wrapper level (each level re-emits the whole
+    module). Measured against per-dimension entry points with a literal dim: cold compile of
+    both about 27 s instead of 31-38 s + 3 s, integration time the same within the noise
+    (a long 3-D / 2-D trajectory 24 / 11 ms either way).
     """
-    kernel = {2: _trajectory_2d, 3: _trajectory_3d}[int(dim)]
-    return kernel(l0, float(two_over_g), int(pr_method), y0, e0, mu0, t_out, float(rtol),
-                  float(atol), float(h_max), int(max_steps), float(h_fixed), y_out, frame_out,
-                  mu_out, xi_out, theta_out, stats, int(stepper))
+    return _integrate_trajectory(int(dim), l0, float(two_over_g), int(pr_method), y0, e0, mu0,
+                                 t_out, float(rtol), float(atol), float(h_max), int(max_steps),
+                                 float(h_fixed), y_out, frame_out, mu_out, xi_out, theta_out,
+                                 stats, int(stepper))
