@@ -206,9 +206,11 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
     The arguments are those of :func:`_integrate_trajectory`, whose docstring documents them.
     Returns the status code. Unlike the batch kernels, this one takes ``dim`` at run time: one
     compile serves both dimensions, and it has no wrapper level (each level re-emits the whole
-    module). Measured against per-dimension entry points with a literal dim: cold compile of
-    both about 27 s instead of 31-38 s + 3 s, integration time the same within the noise
-    (a long 3-D / 2-D trajectory 24 / 11 ms either way).
+    module). Measured against per-dimension entry points with a literal dim, in the same
+    session: the first cold ``simulate`` 28 s instead of 36 s (and the other dimension then
+    costs nothing instead of 3 s); integration time the same within the noise (a long 3-D /
+    2-D trajectory 24 / 11 ms either way). The price: a 3-D batch kernel compiled afterwards
+    in the same process no longer reuses simulate's literal-dim callees (45 s instead of 40).
     """
     return _integrate_trajectory(int(dim), l0, float(two_over_g), int(pr_method), y0, e0, mu0,
                                  t_out, float(rtol), float(atol), float(h_max), int(max_steps),
