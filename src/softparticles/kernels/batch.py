@@ -637,12 +637,14 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
 
 # One prange entry point per dimension and explicit stepper, so that only the variants a study
 # uses get compiled. ``dim`` and ``explicit`` are constants in the loop body, so integrate_case
-# is typed and compiled with their literal values (a run-time dim made W2 13 % slower; numba
-# still types the other dimension's branches, as it prunes only comparisons with None).
+# is typed and compiled with their literal values (a run-time dim made W2 13 % slower). numba
+# still types the other dimension's branches (it prunes only comparisons with None) except in
+# ``model.rhs``, which chooses its kernel at typing time.
 # The loop sits in the entry point itself because numba links, re-optimises and re-emits the
 # whole module of a callee at every level of the call tree: a wrapper level around
 # integrate_case costs about as much compile time as its first code generation (measured:
-# 49 -> 39 s cold for 2-D after removing a dim-generic prange kernel and a per-case shell).
+# 55 -> 43 s cold for 2-D, 56 -> 43 s for 3-D, after removing a dim-generic prange kernel and
+# a per-case shell).
 @jit_parallel
 def _run_batch_2d(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
     for i in numba.prange(g.shape[0]):
