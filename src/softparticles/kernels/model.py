@@ -348,7 +348,11 @@ def rhs(dim, y, dydt, l0, two_over_g, pr_method, ws):
 
 
 def _rhs_of_dim(dim, y, dydt, l0, two_over_g, pr_method, ws):
-    """``rhs`` in Python (``NUMBA_DISABLE_JIT=1``); compiled code uses the overload below."""
+    """The plain branch on ``dim``.
+
+    Runs as Python with ``NUMBA_DISABLE_JIT=1``; the overload below compiles it for a run-time
+    ``dim`` (Python callers, ``simulate``).
+    """
     if dim == 2:
         rhs_2d(y, dydt, l0, two_over_g, pr_method, ws)
     else:
@@ -371,11 +375,4 @@ def _rhs_of_dim_typed(dim, y, dydt, l0, two_over_g, pr_method, ws):
             chosen(y, dydt, l0, two_over_g, pr_method, ws)
 
         return literal_impl
-
-    def runtime_impl(dim, y, dydt, l0, two_over_g, pr_method, ws):
-        if dim == 2:
-            rhs_2d(y, dydt, l0, two_over_g, pr_method, ws)
-        else:
-            rhs_3d(y, dydt, l0, two_over_g, pr_method, ws)
-
-    return runtime_impl
+    return _rhs_of_dim  # a run-time dim: the plain branch, compiled
