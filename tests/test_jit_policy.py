@@ -26,8 +26,7 @@ pytestmark = pytest.mark.skipif(numba.config.DISABLE_JIT, reason="inspects compi
 
 # The kernels that allocate (workspace constructors, per-case drivers, entry points).
 ALLOCATING = {
-    "batch": {"_new_case_arrays", "_run_batch_2d",
-              "_run_batch_3d", "_run_batch_2d_dopri5", "_run_batch_3d_dopri5"},
+    "batch": {"_new_case_arrays", "_run_batch"},
     "dopri5": {"new_controller"},
     "model": {"new_workspace"},
     "rosenbrock": {"new_rosenbrock_workspace", "new_rodas_controller"},
@@ -127,3 +126,77 @@ def test_a_literal_dimension_compiles_only_that_dimensions_right_hand_side(tmp_p
     proc = subprocess.run([sys.executable, "-c", child], env=env, capture_output=True,
                           text=True, timeout=600, check=True)
     assert proc.stdout.split() == ["1", "0", "1", "1"]
+
+
+def test_a_literal_stepper_compiles_only_that_steppers_code(tmp_path):
+    # In a fresh process with an empty cache: a kernel stepping with a literal STEPPER_DOP853
+    # must not type and compile RODAS4's LU solver or DOPRI5's dense output, and its
+    # extend_dense must compile DOP853's extension; with STEPPER_RODAS4, extend_dense is a
+    # no-op that compiles nothing, and the LU solver is compiled.
+    child = textwrap.dedent("""
+        import numba
+        import numpy as np
+        from softparticles.kernels.dense import N_DENSE
+        from softparticles.kernels.dop853 import N_STAGES_EXTENDED, dop853_dense, hermite_dense
+        from softparticles.kernels.dopri5 import (
+            STEPPER_DOP853, STEPPER_RODAS4, dopri5_dense, new_controller)
+        from softparticles.kernels.model import new_workspace
+        from softparticles.kernels.rosenbrock import (
+            lu_factor_small, new_rodas_controller, new_rosenbrock_workspace)
+        from softparticles.kernels.steppers import attempt_stepper, extend_dense
+
+        def make(stepper):
+            @numba.njit
+            def step(y, l0, k, dense, counts):
+                n = y.shape[0]
+                control, _ = new_controller()
+                f_cur = np.zeros(n)
+                f_new = np.zeros(n)
+                y_new = np.zeros(n)
+                y_tmp = np.zeros(n)
+                ws = new_workspace()
+                code, h, h_next, last = attempt_stepper(
+                    stepper, 2, l0, 5.0, 0, ws, y, f_cur, k, new_rosenbrock_workspace(n), y_new,
+                    y_tmp, f_new, dense, 0.0, 1.0, 0.1, np.inf, 0.0, 1e-6, 1e-9, control,
+                    new_rodas_controller(), counts)
+                return extend_dense(stepper, 2, l0, 5.0, 0, ws, y, y_new, h, k, y_tmp, f_new,
+                                    dense, counts)
+            return step
+
+        def compiled():
+            return [len(f.signatures) for f in
+                    (hermite_dense, dop853_dense, lu_factor_small, dopri5_dense)]
+
+        l0 = np.zeros((3, 3))
+        l0[0, 1] = 1.0
+        y = np.array([0.1, -0.1, 0.05, 0.0, 0.0, 0.0])
+        args = (y, l0, np.zeros((N_STAGES_EXTENDED, 6)), np.zeros((N_DENSE, 6)),
+                np.zeros(3, dtype=np.int64))
+        print(make(STEPPER_DOP853)(*args), *compiled())
+        print(make(STEPPER_RODAS4)(*args), *compiled())
+    """)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    proc = subprocess.run([sys.executable, "-c", child], env=env, capture_output=True,
+                          text=True, timeout=600, check=True)
+    assert proc.stdout.split() == ["True", "1", "1", "0", "0",
+                                   "False", "1", "1", "1", "0"]
+
+
+def test_call_with_literals_calls_the_literal_specialisation_directly():
+    @_jit.jit
+    def scaled(k, x):
+        numba.literally(k)
+        return k * x
+
+    assert _jit.call_with_literals(scaled, (3, 2.0), (0,)) == 6.0
+    assert [str(sig[0]) for sig in scaled.signatures] == ["Literal[int](3)"]
+    key = (scaled, (types.literal(3), types.float64))
+    entry = _jit._SPECIALISATIONS[key]
+    assert entry(3, 2.5) == 7.5
+    # Later calls bypass the dispatcher: a replaced entry point is what runs.
+    _jit._SPECIALISATIONS[key] = lambda k, x: "direct"
+    try:
+        assert _jit.call_with_literals(scaled, (3, 1.0), (0,)) == "direct"
+    finally:
+        del _jit._SPECIALISATIONS[key]
+    assert _jit.call_with_literals(scaled, (4, 1.0), (0,)) == 4.0

@@ -1,6 +1,7 @@
 """The stiff stepper as the engine and simulate use it: choice, agreement, cost, validation."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from softparticles import simulate
@@ -60,6 +61,17 @@ def test_auto_takes_the_stiff_stepper_below_the_threshold():
                                      for g, *_ in ROWS_2D]
     # The explicit stepper of "auto" is DOP853; "dopri5" asks for the other one.
     assert list(run(ROWS_2D, 2, t_end=40.0, method="dopri5").stepper) == ["dopri5"] * 4
+
+
+def test_a_mixed_chunk_gives_each_case_its_own_steppers_result():
+    # "auto" sends the cases below the threshold to RODAS4 and the rest to DOP853, through two
+    # kernels; every row must be what that case gives alone with its stepper asked for.
+    mixed = run(ROWS_2D, 2, t_end=40.0, stiff_below_G=0.05)
+    for i, row in enumerate(ROWS_2D):
+        alone = run([row], 2, t_end=40.0, method=mixed.stepper[i])
+        alone["case_id"] = i
+        pd.testing.assert_frame_equal(mixed.iloc[[i]].reset_index(drop=True), alone,
+                                      check_exact=True)
 
 
 def test_stiff_stepper_is_cheaper_where_the_explicit_one_is_stability_bound():

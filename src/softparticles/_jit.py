@@ -94,6 +94,41 @@ def _refusing_returned_arrays(dispatcher):
     return dispatcher
 
 
+_SPECIALISATIONS = {}
+
+
+def call_with_literals(dispatcher, args, literal):
+    """``dispatcher(*args)``, for a kernel calling ``numba.literally`` on the ``args[literal]``.
+
+    Through the dispatcher, every such call first types those arguments as plain integers,
+    fails on ``literally`` and retries with literal types: about 12 ms per call, measured. So
+    the compiled entry point of each specialisation is looked up once, after its first call,
+    and called directly afterwards.
+    """
+    if not isinstance(dispatcher, numba.core.registry.CPUDispatcher):
+        return dispatcher(*args)  # NUMBA_DISABLE_JIT=1
+    key = tuple(numba.types.literal(a) if i in literal else numba.typeof(a)
+                for i, a in enumerate(args))
+    entry = _SPECIALISATIONS.get((dispatcher, key))
+    if entry is not None:
+        return entry(*args)
+    result = dispatcher(*args)
+    compiled = dispatcher.overloads.get(key)
+    if compiled is not None:
+        _SPECIALISATIONS[dispatcher, key] = compiled.entry_point
+    return result
+
+
+def overload_options() -> dict:
+    """``jit_options`` for a ``numba.extending.overload`` implementation compiled as a kernel.
+
+    The kernels' options without reference counting; no cache of its own, as it is linked into
+    (and cached with) the kernel that calls it.
+    """
+    options = {key: value for key, value in _OPTIONS.items() if key != "cache"}
+    return {**options, "_nrt": False}
+
+
 def jit_parallel(func=None, **overrides):
     """Like :func:`jit` with ``parallel=True``, for the ``prange`` batch kernels."""
     return jit(func, parallel=True, allocates=True, **overrides)

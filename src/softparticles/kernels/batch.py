@@ -2,7 +2,8 @@
 
 Every case is integrated by the same steppers (Dormand-Prince 8(5,3) or 5(4), or RODAS4 for the
 stiff cases at small G) and label tracking as ``simulate``, with online analysis instead of
-stored output:
+stored output. :func:`run_batch` picks each case's stepper from the settings and runs the cases
+of each stepper through a kernel compiled for that stepper alone:
 
 * signals at both ends and the midpoint of every accepted step: theta (unwrapped azimuth of
   axis a), omega1 = b/a, omega2 = c/a, mu_int, N1, N2 and ln(a_max/a_min); their running time
@@ -23,7 +24,7 @@ import math
 import numba
 import numpy as np
 
-from .._jit import jit, jit_parallel
+from .._jit import call_with_literals, jit, jit_parallel
 from .classify import (
     MIN_OSCILLATIONS,
     REGIME_STEADY,
@@ -33,7 +34,7 @@ from .classify import (
     classify,
 )
 from .dense import N_DENSE, dense_eval
-from .dop853 import N_RHS_DENSE, N_STAGES_EXTENDED, attempt_dop853_step, dop853_dense
+from .dop853 import N_STAGES_EXTENDED
 from .dopri5 import (
     STATUS_MAX_STEPS,
     STATUS_NON_FINITE,
@@ -44,7 +45,6 @@ from .dopri5 import (
     STEPPER_DOPRI5,
     STEPPER_RODAS4,
     all_finite,
-    attempt_step,
     initial_step,
     new_controller,
     store_row,
@@ -52,7 +52,8 @@ from .dopri5 import (
 from .events import locate_theta_level, locate_theta_maximum, theta_rate_from_eig
 from .linalg import copy_matrix, copy_vector, sym_from_frame3, sym_to_frame3
 from .model import new_workspace, rhs, unpack_stress
-from .rosenbrock import attempt_rodas_step, new_rodas_controller, new_rosenbrock_workspace
+from .rosenbrock import new_rodas_controller, new_rosenbrock_workspace
+from .steppers import attempt_stepper, extend_dense
 from .tracking import (
     follow_labels,
     new_tracking_workspace,
@@ -294,16 +295,17 @@ def _new_case_arrays(n):
 
 
 @jit
-def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout,
+def integrate_case(dim, stepper, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout,
                    iout, ws, tws, rws, rcontrol, controller, arrays):
     """Integrate and classify one case, writing ``FLOAT_FIELDS``/``INT_FIELDS`` into the rows.
 
     Parameters
     ----------
     dim : int
-    explicit : int
-        The explicit stepper, ``STEPPER_DOP853`` or ``STEPPER_DOPRI5``, for the cases that
-        ``settings`` do not send to RODAS4.
+    stepper : int
+        ``STEPPER_DOP853``, ``STEPPER_DOPRI5`` or ``STEPPER_RODAS4``; as a literal, only that
+        stepper's code is compiled (:mod:`.steppers`). ``settings`` method and stiff_below_G
+        are not read here: :func:`run_batch` has applied them.
     g, aspect_b, aspect_c, theta0, phi0, psi0 : float
         Case inputs (angles in radians).
     l0 : float64[3, 3]
@@ -331,9 +333,7 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
     max_ln_aspect = math.log(settings[_MAX_ASPECT])
     min_amp = settings[_MIN_AMP]
     early = settings[_EARLY] != 0.0
-    method = int(settings[_METHOD])
-    stiff = method == METHOD_RODAS4 or (method == METHOD_AUTO and g < settings[_STIFF_BELOW_G])
-    eighth = (not stiff) and explicit == STEPPER_DOP853
+    eighth = stepper == STEPPER_DOP853
     t_final_window = transient + 0.5 * (t_end - transient) if t_end > transient else 0.5 * t_end
     two_over_g = 2.0 / g
     d0_12 = 0.5 * (l0[0, 1] + l0[1, 0])
@@ -389,18 +389,9 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
         if counts[0] + counts[1] >= max_steps:
             status = STATUS_MAX_STEPS
             break
-        if stiff:
-            code, h, h_next, last = attempt_rodas_step(
-                dim, l0, two_over_g, 0, ws, y, f_cur, rws, y_new, f_new, dense, t, t_end, h,
-                h_max, 0.0, rtol, atol, rcontrol, counts)
-        elif eighth:
-            code, h, h_next, last = attempt_dop853_step(
-                dim, l0, two_over_g, 0, ws, y, k, y_new, y_tmp, f_new, dense, t, t_end, h, h_max,
-                0.0, rtol, atol, control, counts)
-        else:
-            code, h, h_next, last = attempt_step(dim, l0, two_over_g, 0, ws, y, k, y_new,
-                                                 y_tmp, f_new, dense, t, t_end, h, h_max, 0.0,
-                                                 rtol, atol, control, counts)
+        code, h, h_next, last = attempt_stepper(
+            stepper, dim, l0, two_over_g, 0, ws, y, f_cur, k, rws, y_new, y_tmp, f_new, dense, t,
+            t_end, h, h_max, 0.0, rtol, atol, control, rcontrol, counts)
         if code == STEP_REJECTED:
             h = h_next
             continue
@@ -429,10 +420,9 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
         # DOP853 leaves a Hermite cubic in dense; where the axes still turn fast inside the
         # step (retries exhausted) the label branch depends on the path: take the 7th-order one.
         refined = False
-        if eighth and not one_piece:
-            dop853_dense(dim, l0, two_over_g, 0, ws, y, y_new, h, k, y_tmp, f_tmp, dense)
-            counts[2] += N_RHS_DENSE
-            refined = True
+        if not one_piece:
+            refined = extend_dense(stepper, dim, l0, two_over_g, 0, ws, y, y_new, h, k, y_tmp,
+                                   f_tmp, dense, counts)
         dense_eval(0.5, h, y, dense, y_mid)
         rhs(dim, y_mid, f_tmp, l0, two_over_g, 0, ws)
         counts[2] += 1
@@ -448,10 +438,9 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
         # Hermite cubic to its 7th-order extension first; ws is not needed any more this step).
         lvl_start = math.floor((theta_start + 0.5 * math.pi) / math.pi)
         lvl_end = math.floor((theta[0] + 0.5 * math.pi) / math.pi)
-        if (eighth and not refined
-                and (lvl_end != lvl_start or (rate_prev > 0.0 and rate <= 0.0))):
-            dop853_dense(dim, l0, two_over_g, 0, ws, y, y_new, h, k, y_tmp, f_tmp, dense)
-            counts[2] += N_RHS_DENSE
+        if not refined and (lvl_end != lvl_start or (rate_prev > 0.0 and rate <= 0.0)):
+            extend_dense(stepper, dim, l0, two_over_g, 0, ws, y, y_new, h, k, y_tmp, f_tmp,
+                         dense, counts)
         if lvl_end != lvl_start:
             direction = 1 if lvl_end > lvl_start else -1
             level = (max(lvl_start, lvl_end)) * math.pi - 0.5 * math.pi
@@ -632,65 +621,58 @@ def integrate_case(dim, explicit, g, aspect_b, aspect_c, theta0, phi0, psi0, l0,
     iout[I_STEPS] = counts[0]
     iout[I_REJ] = counts[1]
     iout[I_RHS] = counts[2]
-    iout[I_STEPPER] = STEPPER_RODAS4 if stiff else explicit
+    iout[I_STEPPER] = stepper
 
 
-# One prange entry point per dimension and explicit stepper, so that only the variants a study
-# uses get compiled. ``dim`` and ``explicit`` are constants in the loop body, so integrate_case
-# is typed and compiled with their literal values (a run-time dim made W2 13 % slower). numba
-# still types the other dimension's branches (it prunes only comparisons with None) except in
-# ``model.rhs``, which chooses its kernel at typing time.
-# The loop sits in the entry point itself because numba links, re-optimises and re-emits the
-# whole module of a callee at every level of the call tree: a wrapper level around
-# integrate_case costs about as much compile time as its first code generation (measured:
-# 55 -> 43 s cold for 2-D, 56 -> 43 s for 3-D, after removing a dim-generic prange kernel and
-# a per-case shell).
-@jit_parallel
-def _run_batch_2d(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    for i in numba.prange(g.shape[0]):
-        integrate_case(2, STEPPER_DOP853, g[i], aspect_b[i], aspect_c[i], angles[i, 0],
-                       angles[i, 1], angles[i, 2], l0[i], settings, fout[i], iout[i],
-                       new_workspace(), new_tracking_workspace(),
-                       new_rosenbrock_workspace(6), new_rodas_controller(), new_controller(),
-                       _new_case_arrays(6))
+# One prange entry point, compiled per literal (dim, stepper) by numba.literally, so that only
+# the variants a study uses get compiled; integrate_case is typed with the literal values (a
+# run-time dim made W2 13 % slower; numba types both branches of ``if dim == 2``, except in
+# model.rhs and .steppers, which choose at typing time). The loop sits in the entry point itself
+# because numba links, re-optimises and re-emits the whole module of a callee at every level of
+# the call tree: a wrapper level around integrate_case cost about as much compile time as its
+# first code generation (measured: 55 -> 43 s cold for 2-D, 56 -> 43 s for 3-D, after removing
+# a dim-generic prange kernel and a per-case shell).
+LITERAL_ARGUMENTS = (0, 1)  # dim, stepper of _run_batch
 
 
 @jit_parallel
-def _run_batch_3d(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
+def _run_batch(dim, stepper, g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
+    numba.literally(dim)
+    numba.literally(stepper)
+    n = 6 if dim == 2 else 12
     for i in numba.prange(g.shape[0]):
-        integrate_case(3, STEPPER_DOP853, g[i], aspect_b[i], aspect_c[i], angles[i, 0],
-                       angles[i, 1], angles[i, 2], l0[i], settings, fout[i], iout[i],
-                       new_workspace(), new_tracking_workspace(),
-                       new_rosenbrock_workspace(12), new_rodas_controller(), new_controller(),
-                       _new_case_arrays(12))
+        integrate_case(dim, stepper, g[i], aspect_b[i], aspect_c[i], angles[i, 0], angles[i, 1],
+                       angles[i, 2], l0[i], settings, fout[i], iout[i], new_workspace(),
+                       new_tracking_workspace(), new_rosenbrock_workspace(n),
+                       new_rodas_controller(), new_controller(), _new_case_arrays(n))
 
 
-@jit_parallel
-def _run_batch_2d_dopri5(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    for i in numba.prange(g.shape[0]):
-        integrate_case(2, STEPPER_DOPRI5, g[i], aspect_b[i], aspect_c[i], angles[i, 0],
-                       angles[i, 1], angles[i, 2], l0[i], settings, fout[i], iout[i],
-                       new_workspace(), new_tracking_workspace(),
-                       new_rosenbrock_workspace(6), new_rodas_controller(), new_controller(),
-                       _new_case_arrays(6))
 
+def case_steppers(g, settings):
+    """The stepper code of each case: ``settings``' method, with stiff_below_G for "auto".
 
-@jit_parallel
-def _run_batch_3d_dopri5(g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    for i in numba.prange(g.shape[0]):
-        integrate_case(3, STEPPER_DOPRI5, g[i], aspect_b[i], aspect_c[i], angles[i, 0],
-                       angles[i, 1], angles[i, 2], l0[i], settings, fout[i], iout[i],
-                       new_workspace(), new_tracking_workspace(),
-                       new_rosenbrock_workspace(12), new_rodas_controller(), new_controller(),
-                       _new_case_arrays(12))
+    Parameters
+    ----------
+    g : float64[n]
+    settings : float64[N_SETTINGS]
 
-
-_KERNELS = {(2, False): _run_batch_2d, (3, False): _run_batch_3d,
-            (2, True): _run_batch_2d_dopri5, (3, True): _run_batch_3d_dopri5}
+    Returns
+    -------
+    int64[n]
+    """
+    method = int(settings[_METHOD])
+    explicit = STEPPER_DOPRI5 if method == METHOD_DOPRI5 else STEPPER_DOP853
+    steppers = np.full(len(g), STEPPER_RODAS4 if method == METHOD_RODAS4 else explicit)
+    if method == METHOD_AUTO:
+        steppers[np.asarray(g) < settings[_STIFF_BELOW_G]] = STEPPER_RODAS4
+    return steppers
 
 
 def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     """Run a chunk of cases in parallel.
+
+    The cases of each stepper (:func:`case_steppers`) go through the kernel compiled for it; a
+    case's result does not depend on which others share its chunk.
 
     Parameters
     ----------
@@ -711,24 +693,34 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     n = len(g)
     fout = np.full((n, len(FLOAT_FIELDS)), np.nan)
     iout = np.zeros((n, len(INT_FIELDS)), dtype=np.int64)
-    kernel = _KERNELS[int(dim), int(settings[_METHOD]) == METHOD_DOPRI5]
-    args = (np.ascontiguousarray(g, dtype=np.float64),
-            np.ascontiguousarray(aspect_b, dtype=np.float64),
-            np.ascontiguousarray(aspect_c, dtype=np.float64),
-            np.ascontiguousarray(angles, dtype=np.float64),
-            np.ascontiguousarray(l0, dtype=np.float64),
-            np.ascontiguousarray(settings, dtype=np.float64), fout, iout)
+    # Copies, so the kernel always sees the same (writable, contiguous) array types: a read-only
+    # input (pandas hands those out) would compile a second specialisation.
+    inputs = tuple(np.array(x, dtype=np.float64, order="C")
+                   for x in (g, aspect_b, aspect_c, angles, l0))
+    settings = np.array(settings, dtype=np.float64, order="C")
+    steppers = case_steppers(inputs[0], settings)
     previous = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(int(threads))
     # Cases differ in cost by orders of magnitude: hand them out one at a time.
     previous_chunk = numba.set_parallel_chunksize(1)
     try:
-        kernel(*args)
+        for stepper in np.unique(steppers):
+            picked = np.flatnonzero(steppers == stepper)
+            if len(picked) == n:
+                call_with_literals(_run_batch, (int(dim), int(stepper), *inputs, settings,
+                                                fout, iout), LITERAL_ARGUMENTS)
+                continue
+            f_part, i_part = fout[picked], iout[picked]
+            call_with_literals(
+                _run_batch, (int(dim), int(stepper), *(x[picked] for x in inputs), settings,
+                             f_part, i_part), LITERAL_ARGUMENTS)
+            fout[picked] = f_part
+            iout[picked] = i_part
     finally:
         numba.set_parallel_chunksize(previous_chunk)
         numba.set_num_threads(previous)
     return fout, iout
 
 
-__all__ = ["FLOAT_FIELDS", "INT_FIELDS", "integrate_case", "run_batch"]
+__all__ = ["FLOAT_FIELDS", "INT_FIELDS", "case_steppers", "integrate_case", "run_batch"]

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-from .._jit import jit
+from .._jit import call_with_literals, jit
 from .dense import N_DENSE, dense_eval
-from .dop853 import N_RHS_DENSE, N_STAGES_EXTENDED, attempt_dop853_step, dop853_dense
+from .dop853 import N_STAGES_EXTENDED
 from .dopri5 import (
     STATUS_MAX_STEPS,
     STATUS_NON_FINITE,
@@ -15,16 +16,15 @@ from .dopri5 import (
     STEP_REJECTED,
     STEPPER_DOP853,
     STEPPER_DOPRI5,
-    STEPPER_RODAS4,
     all_finite,
-    attempt_step,
     initial_step,
     new_controller,
     store_row,
 )
 from .linalg import copy_matrix, copy_vector, sym_from_frame3
 from .model import new_workspace, rhs, unpack_stress
-from .rosenbrock import attempt_rodas_step, new_rodas_controller, new_rosenbrock_workspace
+from .rosenbrock import new_rodas_controller, new_rosenbrock_workspace
+from .steppers import attempt_stepper, extend_dense
 from .tracking import follow_labels, new_tracking_workspace, start_labels
 
 
@@ -92,6 +92,7 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
     int
         Status code (``STATUS_*`` in :mod:`softparticles.kernels.dopri5`).
     """
+    numba.literally(stepper)  # only this stepper's code is compiled (.steppers)
     n = y0.shape[0]
     n_out = t_out.shape[0]
     ws = new_workspace()
@@ -109,7 +110,6 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
     q_save = np.empty((3, 3))
     mu_save = np.empty(3)
     tws = new_tracking_workspace()
-    stiff = stepper == STEPPER_RODAS4
     eighth = stepper == STEPPER_DOP853
     rws = new_rosenbrock_workspace(n)
     rcontrol = new_rodas_controller()
@@ -141,18 +141,9 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
         if counts[0] + counts[1] >= max_steps:
             status = STATUS_MAX_STEPS
             break
-        if stiff:
-            code, h, h_next, last = attempt_rodas_step(
-                dim, l0, two_over_g, pr_method, ws, y, f_cur, rws, y_new, f_new, dense, t, t_end,
-                h, h_max, h_fixed, rtol, atol, rcontrol, counts)
-        elif eighth:
-            code, h, h_next, last = attempt_dop853_step(
-                dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, f_new, dense, t, t_end, h,
-                h_max, h_fixed, rtol, atol, control, counts)
-        else:
-            code, h, h_next, last = attempt_step(dim, l0, two_over_g, pr_method, ws, y, k,
-                                                 y_new, y_tmp, f_new, dense, t, t_end, h,
-                                                 h_max, h_fixed, rtol, atol, control, counts)
+        code, h, h_next, last = attempt_stepper(
+            stepper, dim, l0, two_over_g, pr_method, ws, y, f_cur, k, rws, y_new, y_tmp, f_new,
+            dense, t, t_end, h, h_max, h_fixed, rtol, atol, control, rcontrol, counts)
         if code == STEP_REJECTED:
             h = h_next
             continue
@@ -163,11 +154,11 @@ def _integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rt
         t_new = t_end if last else t + h
         copy_matrix(ws[0], q_save)
         copy_vector(ws[1, 0], mu_save)
-        if eighth and i_out < n_out and t_out[i_out] < t_new:
-            # Output inside the step: the 7th-order extension instead of the Hermite cubic
+        if i_out < n_out and t_out[i_out] < t_new:
+            # Output inside the step: DOP853's 7th-order extension instead of its Hermite cubic
             # (which is exact at the step's end).
-            dop853_dense(dim, l0, two_over_g, pr_method, ws, y, y_new, h, k, y_tmp, f_tmp, dense)
-            counts[2] += N_RHS_DENSE
+            extend_dense(stepper, dim, l0, two_over_g, pr_method, ws, y, y_new, h, k, y_tmp,
+                         f_tmp, dense, counts)
         s_done = 0.0
         while i_out < n_out and t_out[i_out] <= t_new:
             s = min(1.0, (t_out[i_out] - t) / h)
@@ -211,8 +202,10 @@ def integrate_trajectory(dim, l0, two_over_g, pr_method, y0, e0, mu0, t_out, rto
     costs nothing instead of 3 s); integration time the same within the noise (a long 3-D /
     2-D trajectory 24 / 11 ms either way). The price: a 3-D batch kernel compiled afterwards
     in the same process no longer reuses simulate's literal-dim callees (45 s instead of 40).
+    ``stepper`` is a literal (one compile per stepper, of that stepper's code only): the first
+    cold ``simulate`` took 25-27 s instead of 30-39 s, alternating runs.
     """
-    return _integrate_trajectory(int(dim), l0, float(two_over_g), int(pr_method), y0, e0, mu0,
-                                 t_out, float(rtol), float(atol), float(h_max), int(max_steps),
-                                 float(h_fixed), y_out, frame_out, mu_out, xi_out, theta_out,
-                                 stats, int(stepper))
+    args = (int(dim), l0, float(two_over_g), int(pr_method), y0, e0, mu0, t_out, float(rtol),
+            float(atol), float(h_max), int(max_steps), float(h_fixed), y_out, frame_out, mu_out,
+            xi_out, theta_out, stats, int(stepper))
+    return call_with_literals(_integrate_trajectory, args, (len(args) - 1,))
