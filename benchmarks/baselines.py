@@ -8,6 +8,9 @@
 3. numbalsoda's ``dop853`` and ``lsoda`` with a numba ``cfunc`` right-hand side that calls the
    same ``rhs`` kernel, so the right-hand-side cost is identical and the comparison is about
    the integrator and the engine around it; run inside a ``numba.prange`` over the cases.
+   In 3-D also on the straightforward numba right-hand side of ``prototype.py`` (state A, tau),
+   the "prototype" against which issue 7 states numbalsoda's speed: what a user who picks
+   numbalsoda instead of this package would run.
 
 Also here: case geometry from an engine case table, the tight reference solution (scipy
 DOP853 on the njit right-hand side) and the conversion of every method's final state to the
@@ -24,6 +27,7 @@ import time
 
 import numba
 import numpy as np
+import prototype
 from numba import types
 from scipy.integrate import solve_ivp
 
@@ -105,6 +109,12 @@ def observables_from_y(dim, y):
         tau[i, j] = tau[j, i] = y[half + k]
     w, v = np.linalg.eigh(psi)
     return v @ np.diag(np.exp(w)) @ v.T, tau
+
+
+def prototype_state_from_y(y):
+    """The ``(A, tau)`` state of ``prototype.py`` for a 3-D kernel state ``(Psi, tau)``."""
+    a, tau = observables_from_y(3, y)
+    return np.array([a[i, j] for i, j in SYM3] + [tau[i, j] for i, j in SYM3])
 
 
 def observables_from_f(dim, f, geom):
@@ -309,6 +319,24 @@ def make_cfunc(dim, allocate=False):
     return numba.cfunc(numbalsoda.lsoda_sig)(rhs_cfunc)
 
 
+def make_prototype_cfunc():
+    """The numbalsoda right-hand side on :func:`prototype.prototype_rhs` (3-D, state A, tau).
+
+    Same data layout as :func:`make_cfunc` (2/G, L0, the call counter); the workspace part of
+    the data array is unused, the prototype allocates its own arrays in every call.
+    """
+
+    def rhs_cfunc(t, u, du, data):
+        y = numba.carray(u, (12,))
+        dydt = numba.carray(du, (12,))
+        d = numba.carray(data, (D_WORKSPACE,))
+        d[D_COUNTER] += 1.0
+        l0 = numba.carray(_offset(data, D_L0), (3, 3))
+        prototype.prototype_rhs(y, dydt, l0, d[D_TWO_OVER_G])
+
+    return numba.cfunc(numbalsoda.lsoda_sig)(rhs_cfunc)
+
+
 def case_data(geoms):
     """Data arrays (one row per case) for the cfunc: 2/G, L0, a zero counter, scratch."""
     _, data_len = workspace_shape()
@@ -352,7 +380,8 @@ def quiet_stdout():
         os.close(devnull)
 
 
-def run_numbalsoda(solver_name, dim, geoms, t_end, rtol, atol, threads=1, cfunc=None):
+def run_numbalsoda(solver_name, dim, geoms, t_end, rtol, atol, threads=1, cfunc=None,
+                   state="package"):
     """Integrate every case with numbalsoda's ``dop853`` or ``lsoda`` to ``t_end``.
 
     Parameters
@@ -368,7 +397,12 @@ def run_numbalsoda(solver_name, dim, geoms, t_end, rtol, atol, threads=1, cfunc=
         1 runs a serial compiled loop; more runs the ``prange`` loop on that many threads,
         handing out one case at a time (as the package's batch kernel does).
     cfunc : numba cfunc, optional
-        From :func:`make_cfunc`; compiled here if not given.
+        From :func:`make_cfunc` (or :func:`make_prototype_cfunc` with ``state="prototype"``);
+        compiled here if not given.
+    state : {"package", "prototype"}
+        The state vector the cfunc integrates: the package's ``(Psi, tau)`` or the
+        prototype's ``(A, tau)`` (3-D only). Turn the final states into observables with
+        :func:`observables_from_y` or ``prototype.observables`` accordingly.
 
     Returns
     -------
@@ -376,13 +410,19 @@ def run_numbalsoda(solver_name, dim, geoms, t_end, rtol, atol, threads=1, cfunc=
         ``wall`` (s, the compiled loop only), ``y`` (final states), ``ok`` (bool per case),
         ``nfev`` (RHS calls per case), ``cfunc``.
     """
-    cfunc = make_cfunc(dim) if cfunc is None else cfunc
+    if cfunc is None:
+        cfunc = make_prototype_cfunc() if state == "prototype" else make_cfunc(dim)
     parallel = threads > 1
     key = (solver_name, parallel)
     if key not in _DRIVERS:
         _DRIVERS[key] = _make_driver(getattr(numbalsoda, solver_name), parallel)
     drive = _DRIVERS[key]
-    y0s = np.array([initial_y(dim, g) for g in geoms])
+    if state == "prototype":
+        if dim != 3:
+            raise ValueError("the prototype right-hand side is 3-D only")
+        y0s = np.array([prototype.initial_y(g) for g in geoms])
+    else:
+        y0s = np.array([initial_y(dim, g) for g in geoms])
     t_ends = np.broadcast_to(np.asarray(t_end, dtype=np.float64), (len(geoms),)).copy()
     y_out = np.empty_like(y0s)
     ok = np.zeros(len(geoms), dtype=np.bool_)

@@ -42,6 +42,8 @@ from _common import (
 BENCH_DIR = Path(__file__).resolve().parent
 REPORT = OUTPUT_DIR / "report.md"
 RTOL_STUDY = 1e-6
+#: Work-precision group of numbalsoda on benchmarks/prototype.py's right-hand side (3-D).
+PROTOTYPE_GROUP = "baseline 3, prototype rhs"
 
 
 @dataclass(frozen=True)
@@ -253,16 +255,26 @@ def sec_numbalsoda(plan):
             baselines.cfunc_call_loop(baselines.make_cfunc(dim, allocate=True),
                                       states[dim].shape[1]), (states[dim], data), n, plan.core)
         out["overhead"].append({"dim": dim, "bare": bare, "views": views, "alloc": alloc})
+    # The prototype on the same 3-D states, as (A, tau), through its cfunc.
+    proto_states = np.array([baselines.prototype_state_from_y(y) for y in states[3]])
+    out["prototype"] = core.time_compiled_loop(
+        baselines.cfunc_call_loop(baselines.make_prototype_cfunc(), 12), (proto_states, data), n,
+        plan.core)
     for dim, n_cases in plan.thread_sizes.items():
         cases = bt.workload(dim, n_cases)
         geoms = geometries(cases, dim)
-        cf = baselines.make_cfunc(dim)
-        for solver in ("dop853", "lsoda"):
-            r = baselines.run_numbalsoda(solver, dim, geoms, bt.T_END[dim], RTOL_STUDY,
-                                         RTOL_STUDY * 1e-3, threads=2, cfunc=cf)
-            out["runs"].append({"dim": dim, "solver": solver, "cases": n_cases,
-                                "wall": r["wall"], "nfev": float(r["nfev"].sum()),
-                                "failed": int((~r["ok"]).sum())})
+        # The package's rhs; in 3-D also the straightforward prototype (benchmarks/prototype.py).
+        for state in ("package", "prototype") if dim == 3 else ("package",):
+            cf = (baselines.make_prototype_cfunc() if state == "prototype"
+                  else baselines.make_cfunc(dim))
+            for solver in ("dop853", "lsoda"):
+                r = baselines.run_numbalsoda(solver, dim, geoms, bt.T_END[dim], RTOL_STUDY,
+                                             RTOL_STUDY * 1e-3, threads=2, cfunc=cf,
+                                             state=state)
+                out["runs"].append({"dim": dim, "solver": solver, "rhs": state,
+                                    "cases": n_cases, "wall": r["wall"],
+                                    "nfev": float(r["nfev"].sum()),
+                                    "failed": int((~r["ok"]).sum())})
     return out
 
 
@@ -434,6 +446,9 @@ def work_precision(dim, plan, naive):
                        "failed": int(sum(not ok for _, _, ok in outcomes))})
 
     cf = baselines.make_cfunc(dim) if baselines.numbalsoda is not None else None
+    cf_proto = (baselines.make_prototype_cfunc()
+                if baselines.numbalsoda is not None and dim == 3 else None)
+    from prototype import observables as prototype_observables
     early = None
     # The engine's fixed cost per call (building tables, about 10 ms) is amortised over
     # thousands of cases in a study: time it on the sample repeated plan.engine_repeat times
@@ -478,6 +493,16 @@ def work_precision(dim, plan, naive):
                 _, r = _time_min(nbl, plan.repeat_fast)
                 add(f"numbalsoda {solver} (baseline 3)", rtol, r["wall"],
                     [(baselines.observables_from_y(dim, y), nf, bool(ok))
+                     for y, nf, ok in zip(r["y"], r["nfev"], r["ok"], strict=True)])
+            for solver in ("dop853", "lsoda") if cf_proto is not None else ():
+                def nbp(solver=solver, rtol=rtol, atol=atol):
+                    return baselines.run_numbalsoda(solver, dim, geoms, t_end, rtol, atol,
+                                                    threads=1, cfunc=cf_proto,
+                                                    state="prototype")
+
+                _, r = _time_min(nbp, plan.repeat_fast)
+                add(f"numbalsoda {solver} + prototype rhs ({PROTOTYPE_GROUP})", rtol, r["wall"],
+                    [(prototype_observables(y), nf, bool(ok))
                      for y, nf, ok in zip(r["y"], r["nfev"], r["ok"], strict=True)])
 
         if rtol in plan.naive_rtols:
@@ -908,7 +933,8 @@ def render_throughput(sections, plan):
             rate = r["cases"] / r["wall"]
             e = eng.get(r["dim"])
             ns = thr["no_stop"].get(r["dim"]) if thr else None
-            rows.append((f"W{r['dim']}", f"numbalsoda {r['solver']}", r["cases"],
+            rhs_note = " + prototype rhs" if r.get("rhs") == "prototype" else ""
+            rows.append((f"W{r['dim']}", f"numbalsoda {r['solver']}{rhs_note}", r["cases"],
                          f"{r['wall']:.2f}", f"{rate:.0f}", f"{r['nfev'] / r['cases']:.0f}",
                          f"{r['wall'] * 2 / r['nfev'] * 1e9:.0f}", r["failed"],
                          f"{e['rate'] / rate:.2f}x" if e else "n/a",
@@ -918,7 +944,13 @@ def render_throughput(sections, plan):
             "`numba.prange` (one case at a time per thread), rtol 1e-6, atol 1e-9, to t_end "
             "(no events, so no early termination). The right-hand side is a numba `cfunc` "
             "calling the package's `rhs` kernel with G and L0 passed through the data "
-            "pointer; RHS evaluations are counted in the cfunc.",
+            "pointer; RHS evaluations are counted in the cfunc. '+ prototype rhs': the same "
+            "with the straightforward numba right-hand side of `benchmarks/prototype.py` "
+            "(state A, tau; Jacobi eigen-solver, Carlson R_D, 3x3 algebra with small arrays "
+            "allocated in every call), the kind of prototype issue 7 quotes numbalsoda's "
+            "speed on (about 1.6 us per RHS there; "
+            + (f"{np.median(nb['prototype']):.0f} ns here" if nb.get("prototype") is not None
+               else "not timed here") + ", through the cfunc).",
             "",
             table(("workload", "method", "cases", "wall s", "cases/s", "RHS/case", "ns/RHS",
                    "failed", "engine speed-up (early stop)", "engine speed-up (no early stop)"),
@@ -1051,7 +1083,9 @@ def render_work_precision(sections, plan):
         f"{', '.join(f'{r:.0e}' for r in plan.naive_rtols)}); baseline 2 = scipy "
         "`solve_ivp` (RK45, LSODA) on the package's njit `rhs` through a thin Python "
         "wrapper; baseline 3 = numbalsoda `dop853` / `lsoda` with the cfunc right-hand side "
-        "(here in a serial compiled loop). Baseline 4 (JAX diffrax with vmap) is not run: it "
+        "(here in a serial compiled loop), in 3-D also on the straightforward prototype "
+        "right-hand side of `benchmarks/prototype.py` (its own state A, tau; group "
+        f"'{PROTOTYPE_GROUP}'). Baseline 4 (JAX diffrax with vmap) is not run: it "
         "needs the right-hand side rewritten in JAX, since JAX cannot trace the numba kernel "
         "and a host callback per evaluation would defeat vmap.",
         "",
@@ -1091,7 +1125,7 @@ def render_work_precision(sections, plan):
             "",
         ]
         eq_rows = []
-        for group in ("baseline 1", "baseline 2", "baseline 3"):
+        for group in ("baseline 1", "baseline 2", "baseline 3", PROTOTYPE_GROUP):
             r = equal_accuracy(wp, group)
             if r:
                 eq_rows.append((r["method"], f"{r['target_err']:.1e}",
@@ -1265,6 +1299,12 @@ def targets(sections, plan):
             ratio = r["method_time"] / early["time"]
             rows.append(("(same, engine with early termination, its study setting)",
                          f"{ratio:.2f}x", verdict(ratio >= 2.0)))
+        r = equal_accuracy(wp, PROTOTYPE_GROUP)
+        if r:
+            rows.append(("(same, baseline 3 on the prototype right-hand side, as issue 7 "
+                         "measured numbalsoda)",
+                         f"{r['ratio']:.2f}x against {r['method']} (engine, no early stop; "
+                         f"baseline time {r['how']})", verdict(r["ratio"] >= 2.0)))
     thr = sections.results.get("throughput")
     if thr:
         for r in thr["rows"]:
