@@ -200,3 +200,23 @@ def test_call_with_literals_calls_the_literal_specialisation_directly():
     finally:
         del _jit._SPECIALISATIONS[key]
     assert _jit.call_with_literals(scaled, (4, 1.0), (0,)) == 4.0
+
+
+def test_simulate_and_the_batch_engine_reach_their_kernels_directly():
+    # After their first call, simulate and run_batch call the literal specialisation's entry
+    # point, not the dispatcher (whose failed non-literal typing costs about 12 ms per call).
+    import softparticles as sp
+    from softparticles.engine import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS, settings_vector
+    from softparticles.kernels.batch import _run_batch, run_batch
+    from softparticles.kernels.trajectory import _integrate_trajectory
+
+    sp.simulate(0.4, dim=2, t_end=0.5)
+    settings = settings_vector({**INTEGRATION_DEFAULTS, "t_end": 0.5}, CLASSIFICATION_DEFAULTS, 2)
+    l0 = np.zeros((1, 3, 3))
+    l0[0, 0, 1] = 1.0
+    floats, ints = run_batch(2, np.array([0.4]), np.array([0.5]), np.array([1.0]),
+                             np.zeros((1, 3)), l0, settings)
+    assert ints[0, 0] == 0 and np.isfinite(floats[0, 0])
+    specialised = {key[0] for key in _jit._SPECIALISATIONS}
+    assert _integrate_trajectory in specialised
+    assert _run_batch in specialised
