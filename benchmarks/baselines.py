@@ -98,23 +98,44 @@ def initial_y(dim, geom):
     return y0
 
 
-def observables_from_y(dim, y):
-    """Lab-frame A (from Psi = log A) and tau of a kernel state, as ``(dim, dim)`` arrays."""
+def _unpack_state(dim, y):
+    """The two symmetric tensors of a state vector (``(Psi, tau)`` or ``(A, tau)``)."""
     pairs = SYM2 if dim == 2 else SYM3
     half = len(pairs)
-    psi = np.zeros((dim, dim))
+    first = np.zeros((dim, dim))
     tau = np.zeros((dim, dim))
     for k, (i, j) in enumerate(pairs):
-        psi[i, j] = psi[j, i] = y[k]
+        first[i, j] = first[j, i] = y[k]
         tau[i, j] = tau[j, i] = y[half + k]
+    return first, tau
+
+
+def _pack_state(a, tau):
+    """A 3-D ``(A, tau)`` state vector of ``prototype.py`` from its two tensors."""
+    return np.array([a[i, j] for i, j in SYM3] + [tau[i, j] for i, j in SYM3])
+
+
+def observables_from_y(dim, y):
+    """Lab-frame A (from Psi = log A) and tau of a kernel state, as ``(dim, dim)`` arrays."""
+    psi, tau = _unpack_state(dim, y)
     w, v = np.linalg.eigh(psi)
     return v @ np.diag(np.exp(w)) @ v.T, tau
 
 
+def observables_from_prototype(y):
+    """Lab-frame A and tau of a ``prototype.py`` state (3-D), as 3x3 arrays."""
+    return _unpack_state(3, y)
+
+
+def prototype_initial_y(geom):
+    """Initial ``(A, tau)`` state of ``prototype.py`` for a case: tau = 0."""
+    frame = geom["frame"]
+    return _pack_state(frame @ np.diag(geom["axes"] ** 2) @ frame.T, np.zeros((3, 3)))
+
+
 def prototype_state_from_y(y):
     """The ``(A, tau)`` state of ``prototype.py`` for a 3-D kernel state ``(Psi, tau)``."""
-    a, tau = observables_from_y(3, y)
-    return np.array([a[i, j] for i, j in SYM3] + [tau[i, j] for i, j in SYM3])
+    return _pack_state(*observables_from_y(3, y))
 
 
 def observables_from_f(dim, f, geom):
@@ -402,7 +423,7 @@ def run_numbalsoda(solver_name, dim, geoms, t_end, rtol, atol, threads=1, cfunc=
     state : {"package", "prototype"}
         The state vector the cfunc integrates: the package's ``(Psi, tau)`` or the
         prototype's ``(A, tau)`` (3-D only). Turn the final states into observables with
-        :func:`observables_from_y` or ``prototype.observables`` accordingly.
+        :func:`observables_from_y` or :func:`observables_from_prototype` accordingly.
 
     Returns
     -------
@@ -420,7 +441,7 @@ def run_numbalsoda(solver_name, dim, geoms, t_end, rtol, atol, threads=1, cfunc=
     if state == "prototype":
         if dim != 3:
             raise ValueError("the prototype right-hand side is 3-D only")
-        y0s = np.array([prototype.initial_y(g) for g in geoms])
+        y0s = np.array([prototype_initial_y(g) for g in geoms])
     else:
         y0s = np.array([initial_y(dim, g) for g in geoms])
     t_ends = np.broadcast_to(np.asarray(t_end, dtype=np.float64), (len(geoms),)).copy()

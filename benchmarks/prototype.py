@@ -217,20 +217,3 @@ def prototype_rhs(y, dydt, l0, two_over_g):
         i, j = PAIRS[m]
         dydt[m] = da[i, j]
         dydt[6 + m] = dtau[i, j]
-
-
-def initial_y(geom):
-    """Initial ``(A, tau)`` of a case (``baselines.case_geometry``): tau = 0."""
-    frame = geom["frame"]
-    a = frame @ np.diag(np.asarray(geom["axes"]) ** 2) @ frame.T
-    return np.array([a[i, j] for i, j in PAIRS] + [0.0] * 6)
-
-
-def observables(y):
-    """Lab-frame A and tau of a prototype state, as 3x3 arrays."""
-    a = np.empty((3, 3))
-    tau = np.empty((3, 3))
-    for m, (i, j) in enumerate(PAIRS):
-        a[i, j] = a[j, i] = y[m]
-        tau[i, j] = tau[j, i] = y[6 + m]
-    return a, tau

@@ -448,7 +448,6 @@ def work_precision(dim, plan, naive):
     cf = baselines.make_cfunc(dim) if baselines.numbalsoda is not None else None
     cf_proto = (baselines.make_prototype_cfunc()
                 if baselines.numbalsoda is not None and dim == 3 else None)
-    from prototype import observables as prototype_observables
     early = None
     # The engine's fixed cost per call (building tables, about 10 ms) is amortised over
     # thousands of cases in a study: time it on the sample repeated plan.engine_repeat times
@@ -502,7 +501,7 @@ def work_precision(dim, plan, naive):
 
                 _, r = _time_min(nbp, plan.repeat_fast)
                 add(f"numbalsoda {solver} + prototype rhs ({PROTOTYPE_GROUP})", rtol, r["wall"],
-                    [(prototype_observables(y), nf, bool(ok))
+                    [(baselines.observables_from_prototype(y), nf, bool(ok))
                      for y, nf, ok in zip(r["y"], r["nfev"], r["ok"], strict=True)])
 
         if rtol in plan.naive_rtols:

@@ -36,9 +36,12 @@ fastmath and error-model policy is decided here and nowhere else.
 from __future__ import annotations
 
 import hashlib
+import inspect
 from pathlib import Path
 
 import numba
+from numba.core import types
+from numba.extending import overload
 
 FASTMATH = frozenset()
 
@@ -127,6 +130,28 @@ def overload_options() -> dict:
     """
     options = {key: value for key, value in _OPTIONS.items() if key != "cache"}
     return {**options, "_nrt": False}
+
+
+def specialise_on_literal(plain, implementation_for, **overload_kwargs):
+    """Compile only ``implementation_for(value)`` where ``plain``'s first argument is a literal.
+
+    numba types every branch of ``if code == ...`` even for a literal ``code`` (its branch
+    pruning resolves only comparisons with None), so a kernel branching on a dimension or a
+    stepper code would type, lower and optimise the code of every value. This registers an
+    overload of the plain Python function ``plain``: called with an integer-literal first
+    argument, numba compiles ``implementation_for(value)`` instead (a Python function with
+    ``plain``'s parameters); with a run-time value, ``plain`` itself, branch and all. ``plain``
+    also stays the code path under ``NUMBA_DISABLE_JIT=1``. ``overload_kwargs`` go to
+    ``numba.extending.overload`` (``inline``, ``jit_options``).
+    """
+    def typing(*arg_types):
+        first = arg_types[0]
+        if isinstance(first, types.IntegerLiteral):
+            return implementation_for(first.literal_value)
+        return plain
+
+    typing.__signature__ = inspect.signature(plain)  # numba checks it against the impls'
+    overload(plain, prefer_literal=True, **overload_kwargs)(typing)
 
 
 def jit_parallel(func=None, **overrides):

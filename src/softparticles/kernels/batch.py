@@ -51,7 +51,7 @@ from .dopri5 import (
 )
 from .events import locate_theta_level, locate_theta_maximum, theta_rate_from_eig
 from .linalg import copy_matrix, copy_vector, sym_from_frame3, sym_to_frame3
-from .model import new_workspace, rhs, unpack_stress
+from .model import N_STATE_2D, N_STATE_3D, new_workspace, rhs, unpack_stress
 from .rosenbrock import new_rodas_controller, new_rosenbrock_workspace
 from .steppers import attempt_stepper, extend_dense
 from .tracking import (
@@ -639,7 +639,7 @@ LITERAL_ARGUMENTS = (0, 1)  # dim, stepper of _run_batch
 def _run_batch(dim, stepper, g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
     numba.literally(dim)
     numba.literally(stepper)
-    n = 6 if dim == 2 else 12
+    n = N_STATE_2D if dim == 2 else N_STATE_3D
     for i in numba.prange(g.shape[0]):
         integrate_case(dim, stepper, g[i], aspect_b[i], aspect_c[i], angles[i, 0], angles[i, 1],
                        angles[i, 2], l0[i], settings, fout[i], iout[i], new_workspace(),
@@ -693,10 +693,7 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     n = len(g)
     fout = np.full((n, len(FLOAT_FIELDS)), np.nan)
     iout = np.zeros((n, len(INT_FIELDS)), dtype=np.int64)
-    # Copies, so the kernel always sees the same (writable, contiguous) array types: a read-only
-    # input (pandas hands those out) would compile a second specialisation.
-    inputs = tuple(np.array(x, dtype=np.float64, order="C")
-                   for x in (g, aspect_b, aspect_c, angles, l0))
+    inputs = tuple(np.asarray(x, dtype=np.float64) for x in (g, aspect_b, aspect_c, angles, l0))
     settings = np.array(settings, dtype=np.float64, order="C")
     steppers = case_steppers(inputs[0], settings)
     previous = numba.get_num_threads()
@@ -706,11 +703,10 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     previous_chunk = numba.set_parallel_chunksize(1)
     try:
         for stepper in np.unique(steppers):
+            # Each stepper's cases as fresh (writable, contiguous) copies, so the kernel always
+            # sees the same array types: a read-only input (pandas hands those out) would
+            # compile a second specialisation.
             picked = np.flatnonzero(steppers == stepper)
-            if len(picked) == n:
-                call_with_literals(_run_batch, (int(dim), int(stepper), *inputs, settings,
-                                                fout, iout), LITERAL_ARGUMENTS)
-                continue
             f_part, i_part = fout[picked], iout[picked]
             call_with_literals(
                 _run_batch, (int(dim), int(stepper), *(x[picked] for x in inputs), settings,

@@ -27,10 +27,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba.core import types
-from numba.extending import overload
 
-from .._jit import jit
+from .._jit import jit, specialise_on_literal
 from .linalg import eigh3_fast, solve3, sym_from_frame3, sym_to_frame3, to_frame3
 from .shape_tensors import (
     PAIR_I,
@@ -350,8 +348,8 @@ def rhs(dim, y, dydt, l0, two_over_g, pr_method, ws):
 def _rhs_of_dim(dim, y, dydt, l0, two_over_g, pr_method, ws):
     """The plain branch on ``dim``.
 
-    Runs as Python with ``NUMBA_DISABLE_JIT=1``; the overload below compiles it for a run-time
-    ``dim`` (Python callers, ``simulate``).
+    Runs as Python with ``NUMBA_DISABLE_JIT=1`` and is what numba compiles for a run-time
+    ``dim`` (Python callers, ``simulate``); a literal ``dim`` compiles :func:`_rhs_for_dim`.
     """
     if dim == 2:
         rhs_2d(y, dydt, l0, two_over_g, pr_method, ws)
@@ -359,20 +357,18 @@ def _rhs_of_dim(dim, y, dydt, l0, two_over_g, pr_method, ws):
         rhs_3d(y, dydt, l0, two_over_g, pr_method, ws)
 
 
-@overload(_rhs_of_dim, prefer_literal=True, inline="always")
-def _rhs_of_dim_typed(dim, y, dydt, l0, two_over_g, pr_method, ws):
-    """Pick the kernel at typing time when ``dim`` is a literal.
+def _rhs_for_dim(dim_value):
+    """The kernel of a literal ``dim``; inlined, so no call (and no reference counting) is added.
 
-    numba types both branches of ``if dim == 2`` even for a literal ``dim`` (its branch pruning
-    resolves only comparisons with None), so a plain branch would make every 2-D kernel type
-    and compile rhs_3d with its shape-tensor and eigen-solver callees (about 5 s of a 2-D
-    batch kernel's cold compile). Inlined, so no call (and no reference counting) is added.
+    Without it every 2-D kernel would type and compile rhs_3d with its shape-tensor and
+    eigen-solver callees (about 5 s of a 2-D batch kernel's cold compile).
     """
-    if isinstance(dim, types.IntegerLiteral):
-        chosen = rhs_2d if dim.literal_value == 2 else rhs_3d
+    chosen = rhs_2d if dim_value == 2 else rhs_3d
 
-        def literal_impl(dim, y, dydt, l0, two_over_g, pr_method, ws):
-            chosen(y, dydt, l0, two_over_g, pr_method, ws)
+    def literal_impl(dim, y, dydt, l0, two_over_g, pr_method, ws):
+        chosen(y, dydt, l0, two_over_g, pr_method, ws)
 
-        return literal_impl
-    return _rhs_of_dim  # a run-time dim: the plain branch, compiled
+    return literal_impl
+
+
+specialise_on_literal(_rhs_of_dim, _rhs_for_dim, inline="always")

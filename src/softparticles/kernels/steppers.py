@@ -5,17 +5,14 @@ with a stepper code (``STEPPER_DOPRI5``, ``STEPPER_RODAS4``, ``STEPPER_DOP853`` 
 :mod:`.dopri5`). numba types every branch of ``if stepper == ...`` even when ``stepper`` is a
 literal (its branch pruning resolves only comparisons with None), so a plain branch would make
 every batch kernel type, lower and optimise all three steppers, though it runs one: measured,
-RODAS4 and DOPRI5 took 11-14 s of the 45 s cold compile of the 2-D DOP853 batch kernel. The
-overloads below choose the stepper while typing a literal call and fall back to the plain
-branch (all three compiled) for a run-time stepper, as ``simulate`` passes it.
+RODAS4 and DOPRI5 took 11-14 s of the 45 s cold compile of the 2-D DOP853 batch kernel. With
+``_jit.specialise_on_literal`` a literal call compiles the one stepper; a run-time stepper
+compiles the plain branch (all three).
 """
 
 from __future__ import annotations
 
-from numba.core import types
-from numba.extending import overload
-
-from .._jit import jit, overload_options
+from .._jit import jit, overload_options, specialise_on_literal
 from .dop853 import N_RHS_DENSE, attempt_dop853_step, dop853_dense
 from .dopri5 import STEPPER_DOP853, STEPPER_DOPRI5, STEPPER_RODAS4, attempt_step
 from .rosenbrock import attempt_rodas_step
@@ -99,21 +96,13 @@ def extend_dense(stepper, dim, l0, two_over_g, pr_method, ws, y, y_new, h, k, y_
     return False
 
 
-@overload(attempt_stepper, prefer_literal=True, jit_options=overload_options())
-def _attempt_stepper_typed(stepper, dim, l0, two_over_g, pr_method, ws, y, f_cur, k, rws, y_new,
-                           y_tmp, f_new, dense, t, t_end, h, h_max, h_fixed, rtol, atol, control,
-                           rcontrol, counts):
-    """A literal stepper types only its own code; inlined, so no call level is added."""
-    if isinstance(stepper, types.IntegerLiteral):
-        return _ATTEMPT[stepper.literal_value].py_func
-    return attempt_stepper
-
-
-@overload(extend_dense, prefer_literal=True, inline="always")
-def _extend_dense_typed(stepper, dim, l0, two_over_g, pr_method, ws, y, y_new, h, k, y_tmp,
-                        f_tmp, dense, counts):
-    """For a literal stepper other than DOP853 the call is the constant ``False``."""
-    if isinstance(stepper, types.IntegerLiteral):
-        chosen = _extend_dop853 if stepper.literal_value == STEPPER_DOP853 else _no_extension
-        return chosen.py_func
-    return extend_dense
+# A literal stepper compiles only its own code. The step is called, not inlined: an inlined
+# overload compiles its implementation once on its own and then again inside the caller
+# (measured 2-10 s more cold compile per batch kernel). The dense extension is inlined (one
+# call of dop853_dense, or the constant False).
+specialise_on_literal(attempt_stepper, lambda value: _ATTEMPT[value].py_func,
+                      jit_options=overload_options())
+specialise_on_literal(
+    extend_dense,
+    lambda value: (_extend_dop853 if value == STEPPER_DOP853 else _no_extension).py_func,
+    inline="always")
