@@ -22,7 +22,9 @@ Methods (2-D only, the stiff solve is written for the ellipse):
 * ``extrapolation``: IMEX Euler (explicit in f_E, implicit in f_I) with Aitken-Neville
   extrapolation of the harmonic sequence 1, 2, ..., k at fixed order k; error estimate from the
   last two diagonal entries, step factor ``0.9 err^(-1/k)``.
-* ``engine dop853``: the package's batch engine (``method="dop853"``, early termination off).
+* ``engine dop853``: the package's batch engine (``method="dop853"``, early termination off),
+  also on as many cases over G in [0.1, 10], the rest of W2, for its error where the step is
+  bound by accuracy rather than stability.
 
 Every method integrates every case to ``t_end`` and is scored with ``baselines.relative_error``
 against scipy DOP853 at rtol 1e-13 (the work-precision section's error and reference). Times:
@@ -108,6 +110,7 @@ ARK_NODES = ARK_EXPLICIT.sum(axis=1)
 N_STATE = 6
 MAX_STEPS = 2_000_000
 STIFF_G = (0.01, 0.1)
+NON_STIFF_G = (0.1, 10.0)  # the rest of W2, for the engine's accuracy there
 
 
 @numba.njit(cache=True)
@@ -291,10 +294,10 @@ def extrapolation_integrate(y0, l0, g, t_end, rtol, atol, order):
 # --------------------------------------------------------------------------------------------
 
 
-def stiff_cases(m, seed=7):
-    """``m`` W2 cases, G log-spaced (bin midpoints) over the stiff decades, b/a and angle drawn."""
+def stiff_cases(m, seed=7, g_range=STIFF_G):
+    """``m`` W2 cases, G log-spaced (bin midpoints) over ``g_range``, b/a and angle drawn."""
     rng = np.random.default_rng(seed)
-    lo, hi = np.log10(STIFF_G)
+    lo, hi = np.log10(g_range)
     g = 10.0 ** (lo + (hi - lo) * (np.arange(m) + 0.5) / m)
     return bt.case_table(g, rng.uniform(0.1, 1.0, m), np.full(m, np.nan),
                          rng.choice([0.0, 45.0], m), np.zeros(m))
@@ -386,6 +389,18 @@ def main(argv=None) -> int:
         print(f"{name} rtol {rtol:.0e}: {points[-1]['ms']:.2f} ms/case, "
               f"err max {points[-1]['err_max']:.1e}", file=sys.stderr)
 
+    # The engine where W2 is not stiff: what its rtol means for the error elsewhere.
+    other = stiff_cases(args.cases, g_range=NON_STIFF_G)
+    other_refs = [baselines.reference(2, baselines.case_geometry(row, 2), args.t_end)[0]
+                  for _, row in other.iterrows()]
+    other_rows = []
+    for rtol in (1e-5, 1e-6, 1e-7):
+        seconds, obs, n_rhs, _ = run_engine(other, args.t_end, rtol, args.repeat)
+        errs = np.array([baselines.relative_error(o, r)
+                         for o, r in zip(obs, other_refs, strict=True)])
+        other_rows.append(("engine dop853", f"{rtol:.0e}", sig(1e3 * seconds / n),
+                           f"{n_rhs / n:.0f}", f"{np.median(errs):.1e}", f"{errs.max():.1e}"))
+
     rows = [(p["method"], f"{p['rtol']:.0e}", sig(p["ms"]), f"{p['rhs']:.0f}",
              f"{p['solves']:.0f}", f"{p['err_median']:.1e}", f"{p['err_max']:.1e}")
             for p in points]
@@ -422,6 +437,13 @@ def main(argv=None) -> int:
         "At matched accuracy:",
         "",
         *matched,
+        "",
+        f"For comparison, the engine on {n} cases over the rest of W2 (G log-spaced over "
+        f"[{NON_STIFF_G[0]}, {NON_STIFF_G[1]}], otherwise as above), where its step is bound by "
+        "accuracy:",
+        "",
+        table(("method", "rtol", "ms / case", "RHS / case", "err median", "err max"),
+              other_rows),
         "",
     ])
     OUTPUT_DIR.mkdir(parents=True, exist_ok=True)
