@@ -26,18 +26,22 @@ Methods (2-D only, the stiff solve is written for the ellipse):
   also on as many cases over G in [0.1, 10], the rest of W2, for its error where the step is
   bound by accuracy rather than stability.
 
+A last table (:func:`dense_output_check`) asks whether Hermite interpolants from the ends of
+the extrapolation method's steps would do as its continuous extension in the engine.
+
 Every method integrates every case to ``t_end`` and is scored with ``baselines.relative_error``
 against scipy DOP853 at rtol 1e-13 (the work-precision section's error and reference). Times:
 one thread; the prototypes in a compiled loop over the cases, the engine through
 ``evaluate_chunk``; minimum of ``--repeat`` runs.
 
-Run: ``.venv/bin/python benchmarks/stiff_methods.py`` (about 3 minutes); writes
+Run: ``.venv/bin/python benchmarks/stiff_methods.py`` (about 2 minutes); writes
 ``benchmarks/output/stiff_methods.md``.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import sys
 import time
@@ -225,8 +229,12 @@ def ark5_integrate(y0, l0, g, t_end, rtol, atol, a_exp, a_imp, weights, err_weig
 
 
 @numba.njit(cache=True)
-def extrapolation_integrate(y0, l0, g, t_end, rtol, atol, order):
+def extrapolation_integrate(y0, l0, g, t_end, rtol, atol, order, nodes):
     """IMEX Euler with extrapolation of order ``order``; returns like :func:`ark5_integrate`.
+
+    ``nodes`` (float64[m, 1 + n]) receives ``(t, y)`` of the start and of each accepted step
+    while rows last (pass ``np.empty((0, 1 + n))`` for none); the count of rows written is
+    ``accepted + 1`` capped at m.
 
     A substep of size d: ``x = z + d fE(z)``, then the closed-form solve with ``c = 2 d / G``.
     Row j (0-based) of the tableau takes j + 1 substeps; Aitken-Neville for an error expansion
@@ -246,6 +254,9 @@ def extrapolation_integrate(y0, l0, g, t_end, rtol, atol, order):
     h = 1e-2
     accepted = rejected = n_rhs = n_solve = 0
     ok = True
+    if nodes.shape[0] > 0:
+        nodes[0, 0] = t
+        nodes[0, 1:] = y
     while t < t_end:
         h = min(h, t_end - t)
         if accepted + rejected >= MAX_STEPS or t + h == t:
@@ -282,6 +293,9 @@ def extrapolation_integrate(y0, l0, g, t_end, rtol, atol, order):
             t += h
             accepted += 1
             y[:] = last
+            if accepted < nodes.shape[0]:
+                nodes[accepted, 0] = t
+                nodes[accepted, 1:] = y
             h *= min(4.0, max(0.2, 0.9 * err ** (-1.0 / order))) if err > 0.0 else 4.0
         else:
             rejected += 1
@@ -325,7 +339,8 @@ def run_prototype(name, geoms, t_end, rtol, repeat, order=8):
                 out.append(ark5_integrate(y0, l0, g, t_end, rtol, atol, ARK_EXPLICIT,
                                           ARK_IMPLICIT, ARK_WEIGHTS, ARK_ERROR))
             else:
-                out.append(extrapolation_integrate(y0, l0, g, t_end, rtol, atol, order))
+                out.append(extrapolation_integrate(y0, l0, g, t_end, rtol, atol, order,
+                                                   np.empty((0, N_STATE + 1))))
         return out
 
     seconds, out = _time_min(call, repeat)
@@ -350,6 +365,82 @@ def run_engine(cases, t_end, rtol, repeat, replicate=4):
     res = res.iloc[:len(cases)]
     obs = [baselines.observables_from_summary(2, row) for _, row in res.iterrows()]
     return seconds / replicate, obs, int(res["n_rhs"].sum()), 0
+
+
+def _hermite(y0, y1, d1_0, d1_1, d2_0, d2_1, h, s, quintic):
+    """Hermite interpolant at fraction s of a step from end values, slopes (and curvatures)."""
+    m0, m1 = h * d1_0, h * d1_1
+    if not quintic:
+        return ((2 * s**3 - 3 * s**2 + 1) * y0 + (s**3 - 2 * s**2 + s) * m0
+                + (3 * s**2 - 2 * s**3) * y1 + (s**3 - s**2) * m1)
+    a0, a1 = h * h * d2_0, h * h * d2_1
+    return ((1 - 10 * s**3 + 15 * s**4 - 6 * s**5) * y0
+            + (s - 6 * s**3 + 8 * s**4 - 3 * s**5) * m0
+            + (0.5 * s**2 - 1.5 * s**3 + 1.5 * s**4 - 0.5 * s**5) * a0
+            + (0.5 * s**3 - s**4 + 0.5 * s**5) * a1
+            + (-4 * s**3 + 7 * s**4 - 3 * s**5) * m1
+            + (10 * s**3 - 15 * s**4 + 6 * s**5) * y1)
+
+
+def _interpolation_errors(geom, t_end, rtol, ws):
+    """Max errors of one case's extrapolation run: at the nodes, and inside its steps."""
+    from scipy.integrate import solve_ivp
+
+    y0 = baselines.initial_y(2, geom)
+    l0 = np.ascontiguousarray(geom["l0"])
+    two_over_g = 2.0 / geom["G"]
+    ref = solve_ivp(baselines.NjitRhs(2, geom), (0.0, t_end), y0, method="DOP853", rtol=1e-12,
+                    atol=1e-15, dense_output=True)
+    nodes = np.zeros((200_000, N_STATE + 1))
+    _, accepted, *_ = extrapolation_integrate(y0, l0, geom["G"], t_end, rtol, rtol * 1e-3, 8,
+                                              nodes)
+    nodes = nodes[:accepted + 1]
+
+    def f(y):
+        out = np.empty(N_STATE)
+        rhs(2, y, out, l0, two_over_g, 0, ws)
+        return out
+
+    def err(y, t):
+        return baselines.relative_error(baselines.observables_from_y(2, y),
+                                        baselines.observables_from_y(2, ref.sol(t)))
+
+    eps = 1e-6
+    ends = []
+    for node in nodes:
+        y = node[1:]
+        fy = f(y)
+        ends.append((node[0], y, fy, (f(y + eps * fy) - f(y - eps * fy)) / (2.0 * eps)))
+    worst = {"node": 0.0, "cubic": 0.0, "quintic": 0.0}
+    for (t0, ya, fa, ca), (t1, yb, fb, cb) in itertools.pairwise(ends):
+        worst["node"] = max(worst["node"], err(yb, t1))
+        for s in (0.25, 0.5, 0.75):
+            for kind in ("cubic", "quintic"):
+                y = _hermite(ya, yb, fa, fb, ca, cb, t1 - t0, s, kind == "quintic")
+                worst[kind] = max(worst[kind], err(y, t0 + s * (t1 - t0)))
+    return worst, accepted, float(np.median(np.diff(nodes[:, 0])))
+
+
+def dense_output_check(cases, t_end, rtol):
+    """How well Hermite interpolants between the extrapolation method's steps follow the solution.
+
+    The engine locates events and takes midpoint integrals on a step's continuous extension, so a
+    stepper built on this method needs one. Candidates from the step's ends: the cubic (values,
+    f) and the quintic (also ``d2y/dt2 = J f``, by a central difference of f along f). Errors
+    (``baselines.relative_error``) against scipy DOP853 (rtol 1e-12) with dense output, at the
+    nodes and at s = 1/4, 1/2, 3/4 of every step; maxima over the steps. One table row per case.
+    """
+    from _common import sig
+
+    ws = new_workspace()
+    rows = []
+    for _, row in cases.iterrows():
+        worst, accepted, median_step = _interpolation_errors(baselines.case_geometry(row, 2),
+                                                             t_end, rtol, ws)
+        rows.append((sig(float(row["G"])), sig(float(row["aspect_b"])), f"{accepted}",
+                     sig(median_step), f"{worst['node']:.1e}", f"{worst['cubic']:.1e}",
+                     f"{worst['quintic']:.1e}"))
+    return rows
 
 
 def main(argv=None) -> int:
@@ -401,6 +492,8 @@ def main(argv=None) -> int:
         other_rows.append(("engine dop853", f"{rtol:.0e}", sig(1e3 * seconds / n),
                            f"{n_rhs / n:.0f}", f"{np.median(errs):.1e}", f"{errs.max():.1e}"))
 
+    dense_rows = dense_output_check(stiff_cases(3, seed=5), args.t_end, 1e-6)
+
     rows = [(p["method"], f"{p['rtol']:.0e}", sig(p["ms"]), f"{p['rhs']:.0f}",
              f"{p['solves']:.0f}", f"{p['err_median']:.1e}", f"{p['err_max']:.1e}")
             for p in points]
@@ -444,6 +537,14 @@ def main(argv=None) -> int:
         "",
         table(("method", "rtol", "ms / case", "RHS / case", "err median", "err max"),
               other_rows),
+        "",
+        "Continuous extension for the extrapolation method (rtol 1e-6, 3 stiff cases): max "
+        "error at its nodes and inside its steps (s = 1/4, 1/2, 3/4) for Hermite interpolants "
+        "from the steps' ends: cubic (values and f), quintic (also d2y/dt2 = J f, a central "
+        "difference of f along f). See `dense_output_check`.",
+        "",
+        table(("G", "b/a", "steps", "median step", "err at nodes", "cubic inside",
+               "quintic inside"), dense_rows),
         "",
     ])
     OUTPUT_DIR.mkdir(parents=True, exist_ok=True)

@@ -128,7 +128,8 @@ def test_prototypes_reach_the_reference(g):
     runs = {
         "ark5": stiff.ark5_integrate(y0, l0, g, 10.0, 1e-9, 1e-12, stiff.ARK_EXPLICIT,
                                      stiff.ARK_IMPLICIT, stiff.ARK_WEIGHTS, stiff.ARK_ERROR),
-        "extrapolation": stiff.extrapolation_integrate(y0, l0, g, 10.0, 1e-9, 1e-12, 8),
+        "extrapolation": stiff.extrapolation_integrate(y0, l0, g, 10.0, 1e-9, 1e-12, 8,
+                                                       np.empty((0, 7))),
     }
     for name, (y, *_counts, ok) in runs.items():
         assert ok, name
