@@ -6,6 +6,7 @@
 * The closed-form implicit stress solve satisfies its equation, checked with the package's own
   right-hand side (whose 2/G-dependent part is ``(2/G) D^p``).
 * Both integrators reach the tight reference on a stiff and a non-stiff case.
+* The Hermite interpolants of the dense-output check are exact on polynomials of their degree.
 """
 
 import importlib
@@ -135,3 +136,15 @@ def test_prototypes_reach_the_reference(g):
         assert ok, name
         err = baselines.relative_error(baselines.observables_from_y(2, y), ref)
         assert err < 2e-7, name
+
+
+@pytest.mark.parametrize("quintic", [False, True])
+def test_hermite_interpolants_are_exact_on_polynomials_of_their_degree(quintic):
+    rng = np.random.default_rng(9)
+    p = np.polynomial.Polynomial(rng.normal(size=6 if quintic else 4))
+    d1, d2 = p.deriv(), p.deriv(2)
+    t0, h = 0.3, 0.7
+    for s in (0.1, 0.5, 0.9):
+        value = stiff._hermite(p(t0), p(t0 + h), d1(t0), d1(t0 + h), d2(t0), d2(t0 + h), h, s,
+                               quintic)
+        assert value == pytest.approx(p(t0 + s * h), abs=1e-13)
