@@ -450,7 +450,7 @@ def main(argv=None) -> int:
     from _common import OUTPUT_DIR, sig, table
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cases", type=int, default=16)
+    parser.add_argument("--cases", type=int, default=64)
     parser.add_argument("--t-end", type=float, default=100.0)
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args(argv)
