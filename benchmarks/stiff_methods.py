@@ -58,8 +58,9 @@ import bench_throughput as bt
 from softparticles.kernels.model import new_workspace, principal_frame_2d, rhs
 from softparticles.kernels.shape_tensors import shape_coefficients_2d_from_ratio
 
-# ARK5(4)8L[2]SA, Kennedy & Carpenter, Appl. Numer. Math. 44 (2003) 139-181, table 6 (also
-# SUNDIALS ARKODE's ARK548L2SA_ERK_8_4_5 / ARK548L2SA_DIRK_8_4_5).
+# ARK5(4)8L[2]SA, Kennedy & Carpenter, Appl. Numer. Math. 44 (2003) 139-181 (coefficients as in
+# SUNDIALS ARKODE's ARK548L2SA_ERK_8_4_5 / ARK548L2SA_DIRK_8_4_5; checked by the order conditions in
+# tests/test_stiff_prototypes.py).
 ARK_GAMMA = 41.0 / 200.0
 ARK_EXPLICIT = np.zeros((8, 8))
 ARK_IMPLICIT = np.zeros((8, 8))
