@@ -14,6 +14,7 @@ import platform
 import resource
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numba
@@ -58,6 +59,16 @@ def spread(values, scale=1.0, digits=3):
     if v.size == 1:
         return med
     return f"{med} [{_sig(float(v.min()), digits)}, {_sig(float(v.max()), digits)}]"
+
+
+def time_min(func, repeat):
+    """Smallest wall time of ``repeat`` calls of ``func`` (at least one) and its last result."""
+    best, result = math.inf, None
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        result = func()
+        best = min(best, time.perf_counter() - t0)
+    return best, result
 
 
 def table(header, rows):

@@ -37,6 +37,7 @@ from _common import (
     peak_rss_mb,
     spread,
     table,
+    time_min,
 )
 
 BENCH_DIR = Path(__file__).resolve().parent
@@ -360,16 +361,6 @@ def sec_scaling(plan):
     return {"runs": runs, "largest": largest, "decades": decades}
 
 
-def _time_min(func, repeat):
-    """Smallest wall time of ``repeat`` calls of ``func`` and its last result."""
-    best, result = math.inf, None
-    for _ in range(max(1, repeat)):
-        t0 = time.perf_counter()
-        result = func()
-        best = min(best, time.perf_counter() - t0)
-    return best, result
-
-
 ENGINE = "softparticles engine"
 
 
@@ -460,7 +451,7 @@ def work_precision(dim, plan, naive):
         def call():
             return evaluate_chunk(replicated, dim, integration, classification, 1)
 
-        seconds, res = _time_min(call, plan.repeat_fast)
+        seconds, res = time_min(call, plan.repeat_fast)
         return seconds / rep, res.iloc[:n]
 
     for rtol in plan.wp_rtols:
@@ -489,7 +480,7 @@ def work_precision(dim, plan, naive):
                     return baselines.run_numbalsoda(solver, dim, geoms, t_end, rtol, atol,
                                                     threads=1, cfunc=cf)
 
-                _, r = _time_min(nbl, plan.repeat_fast)
+                _, r = time_min(nbl, plan.repeat_fast)
                 add(f"numbalsoda {solver} (baseline 3)", rtol, r["wall"],
                     [(baselines.observables_from_y(dim, y), nf, bool(ok))
                      for y, nf, ok in zip(r["y"], r["nfev"], r["ok"], strict=True)])
@@ -499,7 +490,7 @@ def work_precision(dim, plan, naive):
                                                     threads=1, cfunc=cf_proto,
                                                     state="prototype")
 
-                _, r = _time_min(nbp, plan.repeat_fast)
+                _, r = time_min(nbp, plan.repeat_fast)
                 add(f"numbalsoda {solver} + prototype rhs ({PROTOTYPE_GROUP})", rtol, r["wall"],
                     [(baselines.observables_from_prototype(y), nf, bool(ok))
                      for y, nf, ok in zip(r["y"], r["nfev"], r["ok"], strict=True)])

@@ -44,7 +44,6 @@ import argparse
 import itertools
 import math
 import sys
-import time
 from pathlib import Path
 
 import numba
@@ -318,18 +317,10 @@ def stiff_cases(m, seed=7, g_range=STIFF_G):
                          rng.choice([0.0, 45.0], m), np.zeros(m))
 
 
-def _time_min(call, repeat):
-    best = math.inf
-    result = None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        result = call()
-        best = min(best, time.perf_counter() - start)
-    return best, result
-
-
 def run_prototype(name, geoms, t_end, rtol, repeat, order=8):
     """Time one prototype over all cases; per-case final observables and counts."""
+    from _common import time_min
+
     atol = rtol * 1e-3
     inputs = [(baselines.initial_y(2, g), np.ascontiguousarray(g["l0"]), g["G"]) for g in geoms]
 
@@ -344,7 +335,7 @@ def run_prototype(name, geoms, t_end, rtol, repeat, order=8):
                                                    np.empty((0, N_STATE + 1))))
         return out
 
-    seconds, out = _time_min(call, repeat)
+    seconds, out = time_min(call, repeat)
     obs = [baselines.observables_from_y(2, r[0]) if r[5] else None for r in out]
     return seconds, obs, sum(r[3] for r in out), sum(r[4] for r in out)
 
@@ -352,6 +343,7 @@ def run_prototype(name, geoms, t_end, rtol, repeat, order=8):
 def run_engine(cases, t_end, rtol, repeat, replicate=4):
     """The engine's DOP853 on the cases (early termination off), one thread."""
     import pandas as pd
+    from _common import time_min
 
     from softparticles.engine import CLASSIFICATION_DEFAULTS, evaluate_chunk
 
@@ -361,7 +353,7 @@ def run_engine(cases, t_end, rtol, repeat, replicate=4):
     many = pd.concat([cases] * replicate, ignore_index=True)
     many["case_id"] = np.arange(len(many))
     evaluate_chunk(cases.iloc[:1], 2, integration, classification, 1)  # compile / warm up
-    seconds, res = _time_min(lambda: evaluate_chunk(many, 2, integration, classification, 1),
+    seconds, res = time_min(lambda: evaluate_chunk(many, 2, integration, classification, 1),
                              repeat)
     res = res.iloc[:len(cases)]
     obs = [baselines.observables_from_summary(2, row) for _, row in res.iterrows()]
@@ -383,24 +375,19 @@ def _hermite(y0, y1, d1_0, d1_1, d2_0, d2_1, h, s, quintic):
             + (10 * s**3 - 15 * s**4 + 6 * s**5) * y1)
 
 
-def _interpolation_errors(geom, t_end, rtol, ws):
+def _interpolation_errors(geom, t_end, rtol):
     """Max errors of one case's extrapolation run: at the nodes, and inside its steps."""
     from scipy.integrate import solve_ivp
 
     y0 = baselines.initial_y(2, geom)
     l0 = np.ascontiguousarray(geom["l0"])
-    two_over_g = 2.0 / geom["G"]
-    ref = solve_ivp(baselines.NjitRhs(2, geom), (0.0, t_end), y0, method="DOP853", rtol=1e-12,
-                    atol=1e-15, dense_output=True)
+    fun = baselines.NjitRhs(2, geom)
+    ref = solve_ivp(fun, (0.0, t_end), y0, method="DOP853", rtol=1e-12, atol=1e-15,
+                    dense_output=True)
     nodes = np.zeros((200_000, N_STATE + 1))
     _, accepted, *_ = extrapolation_integrate(y0, l0, geom["G"], t_end, rtol, rtol * 1e-3, 8,
                                               nodes)
     nodes = nodes[:accepted + 1]
-
-    def f(y):
-        out = np.empty(N_STATE)
-        rhs(2, y, out, l0, two_over_g, 0, ws)
-        return out
 
     def err(y, t):
         return baselines.relative_error(baselines.observables_from_y(2, y),
@@ -410,8 +397,9 @@ def _interpolation_errors(geom, t_end, rtol, ws):
     ends = []
     for node in nodes:
         y = node[1:]
-        fy = f(y)
-        ends.append((node[0], y, fy, (f(y + eps * fy) - f(y - eps * fy)) / (2.0 * eps)))
+        fy = fun(0.0, y)
+        ends.append((node[0], y, fy, (fun(0.0, y + eps * fy) - fun(0.0, y - eps * fy))
+                     / (2.0 * eps)))
     worst = {"node": 0.0, "cubic": 0.0, "quintic": 0.0}
     for (t0, ya, fa, ca), (t1, yb, fb, cb) in itertools.pairwise(ends):
         worst["node"] = max(worst["node"], err(yb, t1))
@@ -433,11 +421,10 @@ def dense_output_check(cases, t_end, rtol):
     """
     from _common import sig
 
-    ws = new_workspace()
     rows = []
     for _, row in cases.iterrows():
         worst, accepted, median_step = _interpolation_errors(baselines.case_geometry(row, 2),
-                                                             t_end, rtol, ws)
+                                                             t_end, rtol)
         rows.append((sig(float(row["G"])), sig(float(row["aspect_b"])), f"{accepted}",
                      sig(median_step), f"{worst['node']:.1e}", f"{worst['cubic']:.1e}",
                      f"{worst['quintic']:.1e}"))
