@@ -26,7 +26,7 @@ pytestmark = pytest.mark.skipif(numba.config.DISABLE_JIT, reason="inspects compi
 
 # The kernels that allocate (workspace constructors, per-case drivers, entry points).
 ALLOCATING = {
-    "batch": {"_new_case_arrays", "_run_batch"},
+    "batch": {"_new_case_arrays"},
     "dopri5": {"new_controller"},
     "model": {"new_workspace"},
     "rosenbrock": {"new_rosenbrock_workspace", "new_rodas_controller"},
@@ -52,6 +52,14 @@ def test_only_the_allocating_kernels_keep_reference_counting():
     for module, name, dispatcher in kernels:
         counted = dispatcher.targetoptions.get("_nrt") is not False
         assert counted == (name in ALLOCATING.get(module, ())), f"{module}.{name}"
+    # The batch engine's entry points are made on first use: the prange loop and the per-case
+    # kernels, which allocate each case's scratch, keep it; integrate_case does not.
+    from softparticles.kernels.batch import case_kernel, integrate_case, parallel_runner
+    from softparticles.kernels.dopri5 import STEPPER_DOP853
+
+    for entry in (parallel_runner(), case_kernel(2, STEPPER_DOP853)):
+        assert entry.targetoptions.get("_nrt") is not False
+    assert integrate_case.targetoptions.get("_nrt") is False
 
 
 def test_returning_an_array_is_refused_at_compile_time():
@@ -203,20 +211,26 @@ def test_call_with_literals_calls_the_literal_specialisation_directly():
 
 
 def test_simulate_and_the_batch_engine_reach_their_kernels_directly():
-    # After their first call, simulate and run_batch call the literal specialisation's entry
-    # point, not the dispatcher (whose failed non-literal typing costs about 12 ms per call).
+    # After its first call, simulate calls the literal specialisation's entry point, not the
+    # dispatcher (whose failed non-literal typing costs about 12 ms per call). The batch engine
+    # has no literal arguments: one prange loop, compiled for one signature, calls the per-case
+    # kernel of each (dim, stepper), itself compiled once.
     import softparticles as sp
     from softparticles.engine import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS, settings_vector
-    from softparticles.kernels.batch import _run_batch, run_batch
+    from softparticles.kernels.batch import case_kernel, parallel_runner, run_batch
+    from softparticles.kernels.dopri5 import STEPPER_DOP853
     from softparticles.kernels.trajectory import _integrate_trajectory
 
     sp.simulate(0.4, dim=2, t_end=0.5)
     settings = settings_vector({**INTEGRATION_DEFAULTS, "t_end": 0.5}, CLASSIFICATION_DEFAULTS, 2)
-    l0 = np.zeros((1, 3, 3))
-    l0[0, 0, 1] = 1.0
-    floats, ints = run_batch(2, np.array([0.4]), np.array([0.5]), np.array([1.0]),
-                             np.zeros((1, 3)), l0, settings)
-    assert ints[0, 0] == 0 and np.isfinite(floats[0, 0])
+    for n in (1, 3):
+        l0 = np.zeros((n, 3, 3))
+        l0[:, 0, 1] = 1.0
+        floats, ints = run_batch(2, np.full(n, 0.4), np.full(n, 0.5), np.ones(n),
+                                 np.zeros((n, 3)), l0, settings)
+        assert (ints[:, 0] == 0).all() and np.isfinite(floats[:, 0]).all()
     specialised = {key[0] for key in _jit._SPECIALISATIONS}
     assert _integrate_trajectory in specialised
-    assert _run_batch in specialised
+    assert len(parallel_runner().signatures) == 1
+    assert len(case_kernel(2, STEPPER_DOP853).signatures) == 1
+    assert case_kernel(2, STEPPER_DOP853) is case_kernel(2, STEPPER_DOP853)

@@ -4,7 +4,9 @@ Resume and cluster runs mix chunks computed by different processes, some of whic
 kernels and some of which loaded them from the cache; with value-changing fastmath flags those
 differed in the last bit (see softparticles._jit). This runs the same chunk in a process with
 an empty cache (cold compile), in one reusing that cache, and in this process, and compares the
-three bit for bit.
+three bit for bit. The cold process also shows that a 2-D DOP853 chunk compiled only its own
+dimension's and stepper's code: the per-case kernels take ``dim`` and the stepper as closure
+constants, which must reach ``integrate_case`` as literals.
 """
 
 import os
@@ -31,18 +33,31 @@ def chunk_result() -> pd.DataFrame:
                           CLASSIFICATION_DEFAULTS, 2)
 
 
+def compiled_callees() -> list[int]:
+    """How many signatures the one-dimension and one-stepper callees have compiled."""
+    from softparticles.kernels.dop853 import dop853_dense
+    from softparticles.kernels.dopri5 import dopri5_dense
+    from softparticles.kernels.model import rhs_2d, rhs_3d
+    from softparticles.kernels.rosenbrock import lu_factor_small
+
+    return [len(f.signatures) for f in
+            (rhs_2d, dop853_dense, rhs_3d, lu_factor_small, dopri5_dense)]
+
+
 @pytest.mark.slow
 def test_cold_compiled_and_cached_kernels_agree_bit_for_bit(tmp_path):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache")}
     code = ("import sys; sys.path.insert(0, sys.argv[1]); "
-            "from test_reproducibility import chunk_result; "
-            "chunk_result().to_pickle(sys.argv[2])")
+            "from test_reproducibility import chunk_result, compiled_callees; "
+            "chunk_result().to_pickle(sys.argv[2]); print(*compiled_callees())")
     frames = []
     for label in ("cold", "cached"):
         out = tmp_path / f"{label}.pkl"
-        subprocess.run([sys.executable, "-c", code, str(TESTS), str(out)], env=env, check=True,
-                       timeout=900)
+        proc = subprocess.run([sys.executable, "-c", code, str(TESTS), str(out)], env=env,
+                              check=True, timeout=900, capture_output=True, text=True)
         frames.append(pd.read_pickle(out))
+        if label == "cold":
+            assert proc.stdout.split() == ["1", "1", "0", "0", "0"]
     frames.append(chunk_result())
     for other in frames[1:]:
         pd.testing.assert_frame_equal(frames[0], other, check_exact=True)

@@ -48,20 +48,22 @@ FASTMATH = frozenset()
 _OPTIONS = {"cache": True, "fastmath": set(FASTMATH), "error_model": "numpy", "nogil": True}
 
 
-def jit(func=None, *, allocates=False, **overrides):
+def jit(func=None, *, allocates=False, signature=None, **overrides):
     """Compile ``func`` with the project-wide options (usable with or without arguments).
 
     ``allocates=True`` keeps numba's reference counting, for functions that create or return
     arrays; the default compiles an allocation-free kernel without it (see the module docstring).
+    A ``signature`` compiles that one signature, at once (so only call this at first use).
     """
     options = {**_OPTIONS, **overrides}
+    signatures = () if signature is None else (signature,)
     if allocates:
-        decorate = numba.njit(**options)
+        decorate = numba.njit(*signatures, **options)
     else:
         options["_nrt"] = False
 
         def decorate(f):
-            return _refusing_returned_arrays(numba.njit(**options)(f))
+            return _refusing_returned_arrays(numba.njit(*signatures, **options)(f))
 
     return decorate if func is None else decorate(func)
 

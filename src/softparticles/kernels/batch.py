@@ -3,7 +3,8 @@
 Every case is integrated by the same steppers (Dormand-Prince 8(5,3) or 5(4), or RODAS4 for the
 stiff cases at small G) and label tracking as ``simulate``, with online analysis instead of
 stored output. :func:`run_batch` picks each case's stepper from the settings and runs the cases
-of each stepper through a kernel compiled for that stepper alone:
+of each stepper through one ``prange`` loop (:func:`parallel_runner`), which calls a per-case
+kernel compiled for that dimension and stepper alone (:func:`case_kernel`):
 
 * signals at both ends and the midpoint of every accepted step: theta (unwrapped azimuth of
   axis a), omega1 = b/a, omega2 = c/a, mu_int, N1, N2 and ln(a_max/a_min); their running time
@@ -19,12 +20,14 @@ result depends only on its own inputs, never on the thread count or the chunk it
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numba
 import numpy as np
+from numba.core import types
 
-from .._jit import call_with_literals, jit, jit_parallel
+from .._jit import jit, jit_parallel
 from .classify import (
     MIN_OSCILLATIONS,
     REGIME_STEADY,
@@ -624,28 +627,68 @@ def integrate_case(dim, stepper, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, 
     iout[I_STEPPER] = stepper
 
 
-# One prange entry point, compiled per literal (dim, stepper) by numba.literally, so that only
-# the variants a study uses get compiled; integrate_case is typed with the literal values (a
-# run-time dim made W2 13 % slower; numba types both branches of ``if dim == 2``, except in
-# model.rhs and .steppers, which choose at typing time). The loop sits in the entry point itself
-# because numba links, re-optimises and re-emits the whole module of a callee at every level of
-# the call tree: a wrapper level around integrate_case cost about as much compile time as its
-# first code generation (measured: 55 -> 43 s cold for 2-D, 56 -> 43 s for 3-D, after removing
-# a dim-generic prange kernel and a per-case shell).
-LITERAL_ARGUMENTS = (0, 1)  # dim, stepper of _run_batch
+# The prange loop reaches the per-case kernel through a function pointer (numba's first-class
+# function type), so its module does not contain integrate_case. numba links, re-optimises and
+# re-emits the whole module of a callee at every level of the call tree, and a prange adds
+# three levels (the parfor gufunc and its two wrappers): measured, a cold 2-D or 3-D batch
+# kernel took 25-27 s with integrate_case linked into the prange kernel, 20-21 s this way
+# (two alternating runs each), with bit-identical results and the same throughput. The one
+# loop then serves every dimension and stepper, and each (dim, stepper) pair has its own
+# small per-case kernel, a closure in which both are compile-time constants.
+CASE_SIGNATURE = types.void(types.float64, types.float64, types.float64, types.float64,
+                            types.float64, types.float64, types.float64[:, ::1],
+                            types.float64[::1], types.float64[::1], types.int64[::1])
 
 
-@jit_parallel
-def _run_batch(dim, stepper, g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
-    numba.literally(dim)
-    numba.literally(stepper)
+@functools.cache
+def case_kernel(dim, stepper):
+    """The compiled kernel that allocates the scratch of one case and integrates it.
+
+    ``dim`` and ``stepper`` are constants of the closure, so :func:`integrate_case` is typed
+    with literal values and compiles only that dimension's and that stepper's code. numba's
+    cache keys a closure by its cell values: each pair is cached on its own.
+
+    Returns
+    -------
+    numba dispatcher
+        Called as ``run_case(g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout,
+        iout)`` with the types of ``CASE_SIGNATURE`` (the arguments of :func:`integrate_case`).
+    """
     n = N_STATE_2D if dim == 2 else N_STATE_3D
-    for i in numba.prange(g.shape[0]):
-        integrate_case(dim, stepper, g[i], aspect_b[i], aspect_c[i], angles[i, 0], angles[i, 1],
-                       angles[i, 2], l0[i], settings, fout[i], iout[i], new_workspace(),
-                       new_tracking_workspace(), new_rosenbrock_workspace(n),
-                       new_rodas_controller(), new_controller(), _new_case_arrays(n))
 
+    @jit(allocates=True)
+    def run_case(g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings, fout, iout):
+        integrate_case(dim, stepper, g, aspect_b, aspect_c, theta0, phi0, psi0, l0, settings,
+                       fout, iout, new_workspace(), new_tracking_workspace(),
+                       new_rosenbrock_workspace(n), new_rodas_controller(), new_controller(),
+                       _new_case_arrays(n))
+
+    return run_case
+
+
+def _run_cases(case, g, aspect_b, aspect_c, angles, l0, settings, fout, iout):
+    """Call ``case`` on every row, in parallel; the body of :func:`parallel_runner`."""
+    for i in numba.prange(g.shape[0]):
+        case(g[i], aspect_b[i], aspect_c[i], angles[i, 0], angles[i, 1], angles[i, 2], l0[i],
+             settings, fout[i], iout[i])
+
+
+@functools.cache
+def parallel_runner():
+    """The ``prange`` loop over a chunk's cases, compiled on first use (not at import).
+
+    Returns
+    -------
+    numba dispatcher
+        ``runner(case, g, aspect_b, aspect_c, angles, l0, settings, fout, iout)`` with ``case``
+        from :func:`case_kernel` and the arrays of :func:`run_batch` (``angles`` float64[n, 3],
+        ``l0`` float64[n, 3, 3], ``fout``/``iout`` its output rows), all C-contiguous.
+    """
+    signature = types.void(types.FunctionType(CASE_SIGNATURE), types.float64[::1],
+                           types.float64[::1], types.float64[::1], types.float64[:, ::1],
+                           types.float64[:, :, ::1], types.float64[::1], types.float64[:, ::1],
+                           types.int64[:, ::1])
+    return jit_parallel(_run_cases, signature=signature)
 
 
 def case_steppers(g, settings):
@@ -703,14 +746,12 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     previous_chunk = numba.set_parallel_chunksize(1)
     try:
         for stepper in np.unique(steppers):
-            # Each stepper's cases as fresh (writable, contiguous) copies, so the kernel always
-            # sees the same array types: a read-only input (pandas hands those out) would
-            # compile a second specialisation.
+            # Each stepper's cases as fresh (writable, contiguous) copies: the runner is compiled
+            # for exactly these array types (pandas hands out read-only ones).
             picked = np.flatnonzero(steppers == stepper)
             f_part, i_part = fout[picked], iout[picked]
-            call_with_literals(
-                _run_batch, (int(dim), int(stepper), *(x[picked] for x in inputs), settings,
-                             f_part, i_part), LITERAL_ARGUMENTS)
+            parallel_runner()(case_kernel(int(dim), int(stepper)),
+                              *(x[picked] for x in inputs), settings, f_part, i_part)
             fout[picked] = f_part
             iout[picked] = i_part
     finally:
@@ -719,4 +760,5 @@ def run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads=None):
     return fout, iout
 
 
-__all__ = ["FLOAT_FIELDS", "INT_FIELDS", "case_steppers", "integrate_case", "run_batch"]
+__all__ = ["FLOAT_FIELDS", "INT_FIELDS", "case_kernel", "case_steppers", "integrate_case",
+           "parallel_runner", "run_batch"]
