@@ -1306,6 +1306,13 @@ def targets(sections, plan):
         (_, cold, _), (_, cached, _) = comp[0], comp[1]
         rows.append(("cold compile <= 30 s", f"{cold:.1f} s (fresh process to the first "
                      "simulate, 2-D and 3-D batch results)", verdict(cold <= 30.0)))
+        firsts = {name: comp[0][2][key] for name, key in (
+            ("simulate", "first"), ("2-D batch", "batch2_first"), ("3-D batch", "batch3_first"))}
+        slowest = max(firsts, key=firsts.get)
+        rows.append(("cold compile <= 30 s, each entry point's first call",
+                     f"{firsts[slowest]:.1f} s, the slowest first "
+                     f"call ({slowest}; in that process's order: simulate, 2-D, 3-D)",
+                     verdict(firsts[slowest] <= 30.0)))
         rows.append(("cached start <= 3 s", f"{cached:.1f} s (same work, cache filled)",
                      verdict(cached <= 3.0)))
     return rows
