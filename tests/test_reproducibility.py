@@ -56,8 +56,10 @@ def test_cold_compiled_and_cached_kernels_agree_bit_for_bit(tmp_path):
         proc = subprocess.run([sys.executable, "-c", code, str(TESTS), str(out)], env=env,
                               check=True, timeout=900, capture_output=True, text=True)
         frames.append(pd.read_pickle(out))
-        if label == "cold":
-            assert proc.stdout.split() == ["1", "1", "0", "0", "0"]
+        # Cold: only 2-D DOP853 code compiled. Cached: nothing compiled, the per-case closure
+        # and the prange loop came from the cache.
+        expected = ["1", "1", "0", "0", "0"] if label == "cold" else ["0"] * 5
+        assert proc.stdout.split() == expected
     frames.append(chunk_result())
     for other in frames[1:]:
         pd.testing.assert_frame_equal(frames[0], other, check_exact=True)
