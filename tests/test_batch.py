@@ -72,17 +72,24 @@ def test_sphere_stretches_in_strong_planar_extension():
     assert df.early_stop.iloc[0]
 
 
-def test_results_do_not_depend_on_threads_or_chunks():
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("method", ["auto", "dopri5"])
+def test_results_do_not_depend_on_threads_or_chunks(dim, method):
+    # "auto" with stiff_below_G = 0.1 gives a chunk both RODAS4 and DOP853 cases.
     rng = np.random.default_rng(30)
-    rows = [(10 ** rng.uniform(-1.5, 0.5), rng.uniform(0.2, 1.0), 1.0, rng.uniform(0, 90),
-             "shear", None) for _ in range(24)]
-    one = run(rows, 2, threads=1, t_end=60.0)
-    two = run(rows, 2, threads=2, t_end=60.0)
-    split = pd.concat([run(rows[:7], 2, threads=2, t_end=60.0),
-                       run(rows[7:], 2, threads=2, t_end=60.0)], ignore_index=True)
+    n = 24 if dim == 2 else 12
+    rows = [(10 ** rng.uniform(-1.5, 0.5), rng.uniform(0.2, 1.0), rng.uniform(0.3, 1.0),
+             rng.uniform(0, 90), "shear", None) for _ in range(n)]
+    settings = {"t_end": 60.0 if dim == 2 else 30.0, "method": method, "stiff_below_G": 0.1}
+    one = run(rows, dim, threads=1, **settings)
+    two = run(rows, dim, threads=2, **settings)
+    split = pd.concat([run(rows[:7], dim, threads=2, **settings),
+                       run(rows[7:], dim, threads=2, **settings)], ignore_index=True)
     split["case_id"] = one["case_id"]
     pd.testing.assert_frame_equal(one, two, check_exact=True)
     pd.testing.assert_frame_equal(one, split, check_exact=True)
+    expected = {"auto": {"rodas4", "dop853"}, "dopri5": {"dopri5"}}[method]
+    assert set(one["stepper"]) == expected
 
 
 def test_early_termination_changes_neither_regime_nor_period():

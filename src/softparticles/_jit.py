@@ -3,13 +3,13 @@
 Every kernel in the package is decorated with :func:`jit` (or :func:`jit_parallel`), so cache,
 fastmath and error-model policy is decided here and nowhere else.
 
-* ``cache=True``: compiled machine code is stored in ``__pycache__`` next to each module, so a
-  second process starts without recompiling. numba checks only the timestamp of a function's
-  own file, not of the kernels it calls from other files, so a cached kernel could outlive an
-  edit (or an upgrade) of a callee; :func:`clear_stale_cache` therefore keeps a hash of all
-  kernel sources next to the cache and drops the whole cache when it changes. Clear it by hand
-  with ``softparticles cache-clear``; set ``NUMBA_CACHE_DIR`` to move it (then clear it with
-  ``softparticles cache-clear`` after editing the sources).
+* ``cache=True``: compiled machine code is stored in ``__pycache__`` next to each module (or
+  under ``NUMBA_CACHE_DIR``), so a second process starts without recompiling. numba checks
+  only the timestamp of a function's own file, not of the kernels it calls from other files,
+  so a cached kernel could outlive an edit (or an upgrade) of a callee;
+  :func:`clear_stale_cache` therefore keeps a hash of all kernel sources in each cache
+  directory and drops that directory's cache when it changes. Clear it by hand with
+  ``softparticles cache-clear``.
 * ``fastmath``: :data:`FASTMATH`, deliberately empty. Value-changing LLVM flags (``contract``,
   ``reassoc``, ``arcp``, ``afn``) let the optimiser round differently depending on the
   compilation context: measured here, the parallel batch kernel then gave results differing
@@ -31,6 +31,14 @@ fastmath and error-model policy is decided here and nowhere else.
   one it was passed: its caller would release a reference it never got and free memory still
   in use. numba refuses only new arrays, so :func:`jit` checks every compiled signature and
   raises ``TypeError`` for an array (or a tuple holding one) returned.
+* Closures are named after their constants. numba names a compiled function's machine-code
+  symbol after its module, its qualified name, a counter of the compiling process and its
+  argument types. Closures made by one factory share all of these but the counter, so two of
+  them compiled by two processes (each the first of its process) get the same symbol; a third
+  process that loads both from the cache holds two definitions of one name, and a function
+  pointer to one of them resolves to the other. :func:`jit` therefore writes the closure's
+  constants into its qualified name (``run_case[dim=3,n=12,stepper=1]``) before numba sees it,
+  which makes the symbol, and the cache file, unique to what the code computes.
 """
 
 from __future__ import annotations
@@ -57,15 +65,41 @@ def jit(func=None, *, allocates=False, signature=None, **overrides):
     """
     options = {**_OPTIONS, **overrides}
     signatures = () if signature is None else (signature,)
-    if allocates:
-        decorate = numba.njit(*signatures, **options)
-    else:
+    if not allocates:
         options["_nrt"] = False
 
-        def decorate(f):
-            return _refusing_returned_arrays(numba.njit(*signatures, **options)(f))
+    def decorate(f):
+        compiled = numba.njit(*signatures, **options)(_named_after_constants(f))
+        return compiled if allocates else _refusing_returned_arrays(compiled)
 
     return decorate if func is None else decorate(func)
+
+
+def _named_after_constants(func):
+    """Append the values ``func`` closes over to its ``__qualname__`` (see the module docstring).
+
+    Only numbers, strings and compiled kernels have a name that says what they are; any other
+    constant is refused, since two different values could then look the same.
+    """
+    if not func.__closure__:
+        return func
+    names = []
+    for var, cell in zip(func.__code__.co_freevars, func.__closure__, strict=True):
+        names.append(f"{var}={_constant_name(var, cell.cell_contents, func)}")
+    func.__qualname__ = f"{func.__qualname__}[{','.join(names)}]"
+    return func
+
+
+def _constant_name(var, value, func):
+    if isinstance(value, (bool, int, float, str)):
+        return repr(value)
+    if isinstance(value, numba.core.registry.CPUDispatcher):  # named after its constants too
+        return f"{value.py_func.__module__}.{value.py_func.__qualname__}"
+    if inspect.isfunction(value) and not value.__closure__:
+        return f"{value.__module__}.{value.__qualname__}"
+    raise TypeError(
+        f"{func.__qualname__}: a compiled closure may close over numbers, strings and kernels "
+        f"only (they name its machine code), not {var} = {type(value).__name__}")
 
 
 def holds_array(ty) -> bool:
@@ -163,11 +197,14 @@ def jit_parallel(func=None, **overrides):
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 _STAMP_NAME = "softparticles-kernel-sources.sha256"
+#: Raised when code compiled from unchanged sources must not be reused (2: closures named after
+#: their constants; a cache written before held closures whose symbols collide).
+CACHE_EPOCH = 2
 
 
 def kernel_source_hash() -> str:
-    """SHA-256 of the kernel sources (``kernels/*.py`` and this file) and numba's version."""
-    digest = hashlib.sha256(numba.__version__.encode())
+    """SHA-256 of the kernel sources, this file, numba's version and :data:`CACHE_EPOCH`."""
+    digest = hashlib.sha256(f"{numba.__version__} epoch {CACHE_EPOCH}".encode())
     sources = [Path(__file__).resolve(), *sorted((PACKAGE_DIR / "kernels").rglob("*.py"))]
     for path in sources:
         digest.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
@@ -175,30 +212,62 @@ def kernel_source_hash() -> str:
     return digest.hexdigest()
 
 
+def cache_dirs() -> list[Path]:
+    """The directories numba caches this package's kernels in, one per source folder.
+
+    Found as numba finds them (``NUMBA_CACHE_DIR`` when set, else ``__pycache__`` next to the
+    sources, else a user-wide folder), so the stale-cache check covers every location.
+    """
+    from numba.core import caching
+
+    implementation = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # numba < 0.61
+    found = []
+    for folder in sorted({path.parent for path in (PACKAGE_DIR / "kernels").rglob("*.py")}):
+        source = str(min(folder.glob("*.py")))
+        for locator_class in implementation._locator_classes:
+            locator = locator_class.from_function(_function_in(source), source)
+            if locator is not None:
+                found.append(Path(locator.get_cache_path()))
+                break
+    return found
+
+
+def _function_in(source: str):
+    """A function whose code claims to come from the file ``source`` (for numba's locators)."""
+    namespace = {}
+    exec(compile("def probe():\n    pass\n", source, "exec"), namespace)
+    return namespace["probe"]
+
+
 def cache_files() -> list[Path]:
-    """The numba cache files of this package in its source tree."""
-    return [p for pattern in ("*.nbi", "*.nbc") for p in PACKAGE_DIR.rglob(pattern)]
+    """The numba cache files of this package, wherever numba keeps them."""
+    return [path for folder in cache_dirs() if folder.is_dir()
+            for pattern in ("*.nbi", "*.nbc") for path in folder.glob(pattern)]
 
 
 def clear_stale_cache() -> bool:
-    """Delete the package's numba cache if any source changed since it was written.
+    """Delete the package's numba cache where it was written from other sources.
 
-    Returns True when files were removed. Best effort: a read-only install (where numba
-    caches elsewhere) is left alone.
+    Each cache directory holds a stamp of :func:`kernel_source_hash`; where it differs (or is
+    missing), the directory's cache files are deleted and the stamp rewritten. Returns True
+    when files were removed. Best effort: a directory that cannot be written is left alone.
     """
-    stamp = PACKAGE_DIR / "__pycache__" / _STAMP_NAME
     current = kernel_source_hash()
-    try:
-        if stamp.exists() and stamp.read_text() == current:
-            return False
-        stale = cache_files()
-        for path in stale:
-            path.unlink(missing_ok=True)
-        stamp.parent.mkdir(exist_ok=True)
-        stamp.write_text(current)
-        return bool(stale)
-    except OSError:
-        return False
+    removed = False
+    for folder in cache_dirs():
+        stamp = folder / _STAMP_NAME
+        try:
+            if stamp.exists() and stamp.read_text() == current:
+                continue
+            for pattern in ("*.nbi", "*.nbc"):
+                for path in folder.glob(pattern):
+                    path.unlink(missing_ok=True)
+                    removed = True
+            folder.mkdir(parents=True, exist_ok=True)
+            stamp.write_text(current)
+        except OSError:
+            continue
+    return removed
 
 
 clear_stale_cache()

@@ -291,12 +291,13 @@ def _plot(args, parser) -> int:
 
 
 def _cache_clear() -> int:
-    from ._jit import PACKAGE_DIR, cache_files
+    from ._jit import cache_dirs, cache_files
 
     removed = cache_files()
     for path in removed:
         path.unlink(missing_ok=True)
-    print(f"removed {len(removed)} numba cache files under {PACKAGE_DIR}")
+    where = ", ".join(str(folder) for folder in cache_dirs())
+    print(f"removed {len(removed)} numba cache files from {where}")
     return 0
 
 

@@ -93,9 +93,11 @@ METHODS = ("dopri5", "rodas4", "auto", "dop853")
 AUTO_EXPLICIT = "dop853"
 #: Raised whenever the engine's results for an unchanged study spec change (2: DOP853 as the
 #: explicit stepper of "auto", Simpson window means, turn-limited steps; 3: the 3-D right-hand
-#: side's frame changes reordered, 3-D results differ in rounding). Stored in a study's
+#: side's frame changes reordered, 3-D results differ in rounding; 4: a process that loaded
+#: kernels other processes had compiled could run a case through another dimension's or
+#: stepper's kernel, so datasets of revision 3 may hold such rows). Stored in a study's
 #: manifest: a dataset of another revision is not resumed, so no dataset mixes two engines.
-ENGINE_REVISION = 3
+ENGINE_REVISION = 4
 #: Classification settings and their defaults (documented in the README).
 CLASSIFICATION_DEFAULTS = {
     "transient": 20.0,
