@@ -3,7 +3,7 @@
 1. scipy ``solve_ivp(method="RK45")`` in a Python loop with the plain numpy right-hand side of
    ``tests/naive.py`` (state: the deformation gradient F): what a Python user writes first.
 2. scipy ``solve_ivp`` (RK45 and LSODA) with the package's own njit right-hand side
-   ``softparticles.kernels.model.rhs`` behind a thin Python wrapper (one preallocated
+   ``softparticles.kernels.model.rhs`` (``compiled_rhs``) behind a thin Python wrapper (one preallocated
    workspace).
 3. numbalsoda's ``dop853`` and ``lsoda`` with a numba ``cfunc`` right-hand side that calls the
    same ``rhs`` kernel, so the right-hand-side cost is identical and the comparison is about
@@ -32,7 +32,10 @@ from numba import types
 from scipy.integrate import solve_ivp
 
 from softparticles.api import initial_state
-from softparticles.kernels.model import PR_CLOSED_FORM, new_workspace, rhs
+from softparticles.codes import model_code
+from softparticles.kernels.model.layout import new_workspace
+from softparticles.kernels.model.params import N_PARAMS, P_L0, P_TWO_OVER_G, pack_params
+from softparticles.kernels.model.rhs import compiled_rhs, rhs
 
 try:  # optional: builds from source, needs gfortran (see benchmarks/README.md)
     import numbalsoda
@@ -208,18 +211,17 @@ class NjitRhs:
     """
 
     def __init__(self, dim, geom):
-        self.dim = dim
-        self.l0 = np.ascontiguousarray(geom["l0"])
-        self.two_over_g = 2.0 / geom["G"]
+        self.kernel = compiled_rhs(model_code(dim))
+        self.params = pack_params(geom["G"], geom["l0"])
         self.ws = new_workspace()
         self.n = 6 if dim == 2 else 12
         self.calls = 0
 
     def __call__(self, t, y):
-        """dy/dt at ``y`` (``t`` unused: the flow is steady)."""
+        """dy/dt at ``(t, y)``."""
         self.calls += 1
         out = np.empty(self.n)
-        rhs(self.dim, y, out, self.l0, self.two_over_g, PR_CLOSED_FORM, self.ws)
+        self.kernel(float(t), y, out, self.params, self.ws)
         return out
 
 
@@ -268,12 +270,12 @@ def reference(dim, geom, t_end, rtol=1e-13):
 # Baseline 3: numbalsoda with a cfunc right-hand side
 # --------------------------------------------------------------------------------------------
 
-# Layout of the per-case ``data`` array handed to the cfunc: 2/G, L0 (row-major), the RHS call
-# counter, then scratch space that the cfunc views as the package's workspace (no allocation
-# per call).
-D_TWO_OVER_G = 0
-D_L0 = 1
-D_COUNTER = 10
+# Layout of the per-case ``data`` array handed to the cfunc: the package's parameter vector
+# (``kernels.model.params``: G, 2/G, L0 row-major), the RHS call counter, then scratch space that
+# the cfunc views as the package's workspace (no allocation per call).
+D_TWO_OVER_G = P_TWO_OVER_G
+D_L0 = P_L0
+D_COUNTER = N_PARAMS
 D_WORKSPACE = 16
 
 
@@ -330,12 +332,12 @@ def make_cfunc(dim, allocate=False):
         dydt = numba.carray(du, (n,))
         d = numba.carray(data, (data_len,))
         d[D_COUNTER] += 1.0
-        l0 = numba.carray(_offset(data, D_L0), (3, 3))
+        params = numba.carray(data, (N_PARAMS,))
         if allocate:
             ws = new_workspace()
         else:
             ws = numba.carray(_offset(data, D_WORKSPACE), ws_shape)
-        rhs(dim, y, dydt, l0, d[D_TWO_OVER_G], PR_CLOSED_FORM, ws)
+        rhs(dim, t, y, dydt, params, ws)
 
     return numba.cfunc(numbalsoda.lsoda_sig)(rhs_cfunc)
 
@@ -359,12 +361,11 @@ def make_prototype_cfunc():
 
 
 def case_data(geoms):
-    """Data arrays (one row per case) for the cfunc: 2/G, L0, a zero counter, scratch."""
+    """Data arrays (one row per case) for the cfunc: the parameters, a zero counter, scratch."""
     _, data_len = workspace_shape()
     data = np.zeros((len(geoms), data_len))
     for i, geom in enumerate(geoms):
-        data[i, D_TWO_OVER_G] = 2.0 / geom["G"]
-        data[i, D_L0:D_L0 + 9] = geom["l0"].ravel()
+        data[i, :N_PARAMS] = pack_params(geom["G"], geom["l0"])
     return data
 
 

@@ -42,7 +42,7 @@ from scipy.integrate import solve_ivp
 from softparticles import checks
 from softparticles.api import initial_state, simulate
 from softparticles.flows import named_velocity_gradient
-from softparticles.kernels.linalg import (
+from softparticles.kernels.math.linalg import (
     eigh3_fast,
     sym_from_frame3,
     sym_to_frame3,
@@ -57,7 +57,7 @@ from softparticles.kernels.model import (
     rhs_3d,
     unpack_sym3,
 )
-from softparticles.kernels.shape_tensors import (
+from softparticles.kernels.math.shape_tensors import (
     NEAR_EQUAL,
     shape_coefficients_2d,
     shape_coefficients_3d,

@@ -54,8 +54,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import baselines
 import bench_throughput as bt
 
-from softparticles.kernels.model import new_workspace, principal_frame_2d, rhs
-from softparticles.kernels.shape_tensors import shape_coefficients_2d_from_ratio
+from softparticles.kernels.math.shape_tensors import shape_coefficients_2d_from_ratio
+from softparticles.kernels.model.layout import new_workspace, principal_frame_2d
+from softparticles.kernels.model.params import N_PARAMS, P_G, P_L0, P_TWO_OVER_G
+from softparticles.kernels.model.rhs import rhs
 
 # ARK5(4)8L[2]SA, Kennedy & Carpenter, Appl. Numer. Math. 44 (2003) 139-181 (coefficients as in
 # SUNDIALS ARKODE's ARK548L2SA_ERK_8_4_5 / ARK548L2SA_DIRK_8_4_5; checked by the order conditions in
@@ -145,6 +147,18 @@ def solve_relaxation_2d(x, c, l0, ws):
 
 
 @numba.njit(cache=True)
+def _params(g, l0, two_over_g):
+    """The package's parameter vector of G and L0, with the relaxation rate 2/G set apart."""
+    out = np.zeros(N_PARAMS)
+    out[P_G] = g
+    out[P_TWO_OVER_G] = two_over_g
+    for i in range(3):
+        for j in range(3):
+            out[P_L0 + 3 * i + j] = l0[i, j]
+    return out
+
+
+@numba.njit(cache=True)
 def _scaled_rms(y, y_new, err, rtol, atol):
     total = 0.0
     for i in range(y.size):
@@ -165,6 +179,8 @@ def ark5_integrate(y0, l0, g, t_end, rtol, atol, a_exp, a_imp, weights, err_weig
     n = y0.size
     ws = new_workspace()
     two_over_g = 2.0 / g
+    explicit = _params(g, l0, 0.0)  # f_E: the right-hand side without the relaxation
+    full = _params(g, l0, two_over_g)
     fe = np.zeros((8, n))
     fi = np.zeros((8, n))
     y = y0.copy()
@@ -178,8 +194,8 @@ def ark5_integrate(y0, l0, g, t_end, rtol, atol, a_exp, a_imp, weights, err_weig
     accepted = rejected = n_rhs = n_solve = 0
     err_old = 1e-4
     ok = True
-    rhs(2, y, fe[0], l0, 0.0, 0, ws)
-    rhs(2, y, f, l0, two_over_g, 0, ws)
+    rhs(2, 0.0, y, fe[0], explicit, ws)
+    rhs(2, 0.0, y, f, full, ws)
     n_rhs += 2
     for j in range(n):
         fi[0, j] = f[j] - fe[0, j]
@@ -199,7 +215,7 @@ def ark5_integrate(y0, l0, g, t_end, rtol, atol, a_exp, a_imp, weights, err_weig
             n_solve += 1
             for j in range(n):
                 fi[i, j] = (stage[j] - x[j]) / (h * a_imp[i, i])
-            rhs(2, stage, fe[i], l0, 0.0, 0, ws)
+            rhs(2, 0.0, stage, fe[i], explicit, ws)
             n_rhs += 1
         for j in range(n):
             acc = y[j]
@@ -214,8 +230,8 @@ def ark5_integrate(y0, l0, g, t_end, rtol, atol, a_exp, a_imp, weights, err_weig
             t += h
             accepted += 1
             y[:] = y_new
-            rhs(2, y, fe[0], l0, 0.0, 0, ws)
-            rhs(2, y, f, l0, two_over_g, 0, ws)
+            rhs(2, 0.0, y, fe[0], explicit, ws)
+            rhs(2, 0.0, y, f, full, ws)
             n_rhs += 2
             for j in range(n):
                 fi[0, j] = f[j] - fe[0, j]
@@ -244,6 +260,8 @@ def extrapolation_integrate(y0, l0, g, t_end, rtol, atol, order, nodes):
     n = y0.size
     ws = new_workspace()
     two_over_g = 2.0 / g
+    explicit = _params(g, l0, 0.0)  # f_E: the right-hand side without the relaxation
+    full = _params(g, l0, two_over_g)
     tab = np.zeros((order, order, n))
     y = y0.copy()
     z = np.zeros(n)
@@ -262,7 +280,7 @@ def extrapolation_integrate(y0, l0, g, t_end, rtol, atol, order, nodes):
         if accepted + rejected >= MAX_STEPS or t + h == t:
             ok = False
             break
-        rhs(2, y, f0, l0, 0.0, 0, ws)
+        rhs(2, 0.0, y, f0, explicit, ws)
         n_rhs += 1
         for j in range(order):
             d = h / (j + 1)
@@ -271,7 +289,7 @@ def extrapolation_integrate(y0, l0, g, t_end, rtol, atol, order, nodes):
             solve_relaxation_2d(z, d * two_over_g, l0, ws)
             n_solve += 1
             for _ in range(j):
-                rhs(2, z, f, l0, 0.0, 0, ws)
+                rhs(2, 0.0, z, f, explicit, ws)
                 n_rhs += 1
                 for i in range(n):
                     z[i] += d * f[i]

@@ -74,7 +74,7 @@ def compile_batch(dim: int, stepper: str):
 
 def load_batch():
     """Every chunk of LOAD_ORDER, and whether each batch kernel came from the cache."""
-    from softparticles.kernels.batch import case_kernel
+    from softparticles.kernels.drivers.batch import case_kernel
 
     frames = [(method, dim, run_chunk(dim, method)) for method, dim in LOAD_ORDER]
     loaded = {}

@@ -55,5 +55,64 @@ def frame_from_angles(angles):
     return rotation_from_angles(*angles)
 
 
-__all__ = ["SHEAR", "exp_sym", "frame_from_angles", "initial_state", "log_spd", "pack_state",
-           "random_rotation", "unpack_state"]
+def model_rhs(dim, G, l0=SHEAR, shape_tensors=0):
+    """``f(y)`` of the package's right-hand side (a compiled kernel) for a steady flow ``l0``."""
+    from softparticles.codes import model_code
+    from softparticles.kernels.model.layout import new_workspace
+    from softparticles.kernels.model.params import pack_params
+    from softparticles.kernels.model.rhs import compiled_rhs
+
+    kernel = compiled_rhs(model_code(dim, shape_tensors))
+    params = pack_params(G, l0)
+    ws = new_workspace()
+
+    def f(y, t=0.0):
+        out = np.empty_like(y)
+        kernel(float(t), np.ascontiguousarray(y, dtype=float), out, params, ws)
+        return out
+
+    f.ws = ws  # after a call: the principal axes (ws[0]), D^p (ws[2]) and W^p (ws[3])
+    return f
+
+
+def run_trajectory(dim, stepper, G, y0, frame, mu0, t_out, rtol=1e-10, atol=1e-12, h_fixed=0.0,
+                   max_steps=10**7, l0=SHEAR, h_max=np.inf):
+    """The trajectory kernel from ``y0``; returns ``(status, y_out, stats)``."""
+    from softparticles.codes import model_code
+    from softparticles.kernels.drivers.trajectory import N_OBSERVABLES, integrate_trajectory
+    from softparticles.kernels.model.params import pack_params
+
+    t_out = np.asarray(t_out, dtype=float)
+    m, n = len(t_out), y0.size
+    y_out = np.full((m, n), np.nan)
+    stats = np.zeros(4, dtype=np.int64)
+    status = integrate_trajectory(
+        model_code(dim), stepper, pack_params(G, l0), np.ascontiguousarray(y0, dtype=float),
+        np.ascontiguousarray(frame, dtype=float), mu0, t_out, rtol, atol, h_max, max_steps,
+        h_fixed, y_out, np.full((m, 3, 3), np.nan), np.full((m, 3), np.nan),
+        np.full((m, 3, 3), np.nan), np.full(m, np.nan), np.full((m, N_OBSERVABLES), np.nan),
+        stats)
+    return status, y_out, stats
+
+
+def bind_model(kernel, dim, shape_tensors=0):
+    """``kernel`` with its first argument, the model variant, bound to a compile-time constant.
+
+    The kernels take the model (``codes.model_code``) as a literal; called from Python with a
+    plain int they would not compile. The wrapper takes the kernel's other arguments.
+    """
+    import inspect
+
+    import numba
+
+    from softparticles.codes import model_code
+
+    names = list(inspect.signature(kernel.py_func).parameters)[1:]
+    source = f"def bound({', '.join(names)}):\n    return kernel(MODEL, {', '.join(names)})\n"
+    namespace = {"kernel": kernel, "MODEL": model_code(dim, shape_tensors)}
+    exec(compile(source, f"<{kernel.py_func.__name__} bound>", "exec"), namespace)
+    return numba.njit(namespace["bound"])
+
+
+__all__ = ["SHEAR", "bind_model", "exp_sym", "frame_from_angles", "initial_state", "log_spd",
+           "model_rhs", "pack_state", "random_rotation", "run_trajectory", "unpack_state"]

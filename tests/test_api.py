@@ -21,7 +21,7 @@ def test_columns_and_attrs():
     assert list(df.columns[:10]) == BASE_COLUMNS[:10]
     assert set(BASE_COLUMNS) <= set(df.columns)
     assert len(df) == 5 and df.t.iloc[-1] == 2.0
-    assert df.attrs["status"] == "success" and df.attrs["n_rhs"] > 0
+    assert df.attrs["status"] == "ok" and df.attrs["n_rhs"] > 0
     # A sphere has no orientation at t = 0.
     assert math.isnan(df.theta.iloc[0]) and not math.isnan(df.theta.iloc[-1])
     two = simulate(0.2, dim=2, t_end=2.0, n_out=5)

@@ -109,7 +109,7 @@ def test_simulate_kernels_compiled_by_different_processes_each_run_their_own_ste
     assert list(loaded) == [(s, d) for s in cp.STEPPERS[::-1] for d in (3, 2)]
     for key, df in loaded.items():
         pd.testing.assert_frame_equal(df, reference[key], check_exact=True)
-        assert df.attrs["method"] == key[0] and df.attrs["status"] == "success"
+        assert df.attrs["method"] == key[0] and df.attrs["status"] == "ok"
         assert df["omega2"].isna().all() == (key[1] == 2)
 
 

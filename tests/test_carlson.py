@@ -5,7 +5,12 @@ import pytest
 import scipy.integrate as si
 import scipy.special as sp
 
-from softparticles.kernels.carlson import carlson_rd, carlson_rd_cyclic, carlson_rd_dx, carlson_rf
+from softparticles.kernels.math.carlson import (
+    carlson_rd,
+    carlson_rd_cyclic,
+    carlson_rd_dx,
+    carlson_rf,
+)
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,6 @@
-"""Dormand-Prince 8(5,3) stepper (DOP853): tables, orders, dense output, cost, controller.
+"""DOP853: its tables, single steps and dense output against scipy's, its controller.
+
+The orders, cost and statuses every stepper shares are in test_steppers.py.
 
 References are independent of the kernels: scipy's tables (``dop853_coefficients``, from the
 same source, Hairer's ``dop853.f``) and its own ``DOP853`` solver, closed-form quadrature
@@ -15,19 +17,12 @@ import pytest
 from scipy.integrate import DOP853, solve_ivp
 from scipy.integrate._ivp import dop853_coefficients as hairer
 
-from helpers import SHEAR, frame_from_angles, initial_state, unpack_state
+from helpers import SHEAR, bind_model, frame_from_angles, initial_state, model_rhs, unpack_state
 from softparticles.api import simulate
-from softparticles.kernels import dop853
-from softparticles.kernels.dense import N_DENSE, dense_eval, dense_rate
-from softparticles.kernels.dopri5 import (
-    STATUS_MAX_STEPS,
-    STATUS_NON_FINITE,
-    STATUS_STEP_UNDERFLOW,
-    STATUS_SUCCESS,
-    STEPPER_DOP853,
-)
-from softparticles.kernels.model import new_workspace, rhs
-from softparticles.kernels.trajectory import integrate_trajectory
+from softparticles.kernels.model.layout import new_workspace
+from softparticles.kernels.model.params import pack_params
+from softparticles.kernels.ode import control, dop853
+from softparticles.kernels.ode.dense import N_DENSE, dense_eval, dense_rate
 
 WS = new_workspace()
 G = 1.0  # non-stiff: h * (relaxation rate) stays small for the steps used below
@@ -44,10 +39,13 @@ def ellipsoid_state(dim):
     return y0, frame, mu0
 
 
+@functools.cache
+def _rhs(dim, g):
+    return model_rhs(dim, g)
+
+
 def f(dim, y, g=G):
-    out = np.empty_like(y)
-    rhs(dim, y, out, SHEAR, 2.0 / g, 0, WS)
-    return out
+    return _rhs(dim, g)(y)
 
 
 @functools.cache
@@ -62,24 +60,6 @@ def reference(dim, t_end, g=G):
 def orders(hs, errors):
     return np.log(np.asarray(errors[:-1]) / np.asarray(errors[1:])) / np.log(
         np.asarray(hs[:-1]) / np.asarray(hs[1:]))
-
-
-def _run(t_out, dim=3, rtol=1e-10, atol=1e-12, h_fixed=0.0, max_steps=10**7, y0=None, g=G,
-         stepper=STEPPER_DOP853):
-    """integrate_trajectory from ellipsoid_state(dim); returns (status, y_out, stats)."""
-    y_init, frame, mu0 = ellipsoid_state(dim)
-    if y0 is not None:
-        y_init = y0
-    m = len(t_out)
-    n = y_init.size
-    y_out = np.full((m, n), np.nan)
-    stats = np.zeros(4, dtype=np.int64)
-    status = integrate_trajectory(dim, SHEAR, 2.0 / g, 0, y_init, frame, mu0,
-                                  np.asarray(t_out, float), rtol, atol, np.inf, max_steps,
-                                  h_fixed, y_out, np.full((m, 3, 3), np.nan),
-                                  np.full((m, 3), np.nan), np.full((m, 3, 3), np.nan),
-                                  np.full(m, np.nan), stats, stepper)
-    return status, y_out, stats
 
 
 def hairer_error_norm(k13, h, scale):
@@ -178,48 +158,6 @@ def test_power_basis_expands_hairers_nested_form():
 
 
 # --------------------------------------------------------------------------------------------
-# Orders of accuracy (fixed steps through the trajectory driver)
-# --------------------------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("dim", [2, 3])
-def test_observed_order_is_eight(dim):
-    t_end = 6.0
-    ref = reference(dim, t_end).y[:, -1]
-    hs = np.array([0.4, 0.3, 0.24, 0.2])  # errors 1e-7 .. 1e-11, well above the 1e-13 floor
-    errors = []
-    for h in hs:
-        status, y, stats = _run([t_end], dim=dim, h_fixed=h)
-        assert status == STATUS_SUCCESS and stats[0] == round(t_end / h)
-        errors.append(np.max(np.abs(y[-1] - ref)))
-    slope = np.polyfit(np.log(hs), np.log(errors), 1)[0]
-    print(f"\n[{dim}-D] fixed-step errors {errors}, order {slope:.2f}")
-    assert min(errors) > 1e-12, errors
-    assert 7.4 < slope < 8.8, (slope, errors)
-
-
-@pytest.mark.parametrize("dim", [2, 3])
-def test_dense_output_between_fixed_steps_is_eighth_order(dim):
-    # Output times inside the steps are reached through the continuous extension only; the
-    # Hermite cubic there would give order 4.
-    t_end = 6.0
-    ref = reference(dim, t_end)
-    hs = np.array([0.4, 0.3, 0.2])
-    errors = []
-    for h in hs:
-        n_steps = round(t_end / h)
-        t_in = (np.arange(n_steps) + 0.37) * h
-        status, y, stats = _run([*t_in, t_end], dim=dim, h_fixed=h)
-        assert status == STATUS_SUCCESS
-        assert stats.tolist() == [n_steps, 0, 1 + 12 * n_steps + 3 * n_steps, n_steps + 1]
-        errors.append(np.max(np.abs(y[:-1] - ref.sol(t_in).T)))
-    slope = np.polyfit(np.log(hs), np.log(errors), 1)[0]
-    print(f"\n[{dim}-D] dense-output errors {errors}, order {slope:.2f}")
-    assert min(errors) > 1e-12, errors
-    assert slope > 7.0, (slope, errors)
-
-
-# --------------------------------------------------------------------------------------------
 # Single steps: the kernels against scipy's DOP853 and against a tight reference
 # --------------------------------------------------------------------------------------------
 
@@ -233,14 +171,15 @@ class Step:
         self.k = np.full((16, n), np.nan)
         self.k[0] = f(dim, y0)
         self.y_new, y_tmp, f_stage = np.empty(n), np.empty(n), np.empty(n)
-        self.err = dop853.dop853_step(dim, SHEAR, 2.0 / G, 0, WS, y0, h, self.k, self.y_new,
-                                      y_tmp, f_stage, rtol, atol)
+        params = pack_params(G, SHEAR)
+        self.err = bind_model(dop853.dop853_step, dim)(params, WS, 0.0, y0, h, self.k,
+                                                       self.y_new, y_tmp, f_stage, rtol, atol)
         self.f_new = f_stage.copy()
         self.hermite = np.full((N_DENSE, n), np.nan)
         dop853.hermite_dense(h, y0, self.y_new, self.k, self.hermite)
         self.dense = np.full((N_DENSE, n), np.nan)
-        dop853.dop853_dense(dim, SHEAR, 2.0 / G, 0, WS, y0, self.y_new, h, self.k, y_tmp,
-                            f_stage, self.dense)
+        bind_model(dop853.dop853_dense, dim)(params, WS, 0.0, y0, self.y_new, h, self.k, y_tmp,
+                                             f_stage, self.dense)
 
     def value(self, dense, s):
         out = np.empty_like(self.y)
@@ -351,7 +290,7 @@ def test_adaptive_accuracy_and_cost_track_scipys_dop853(dim):
         df = simulate(G, velocity_gradient=SHEAR, axes=AXES[dim], orientation=ANGLES[dim],
                       t_end=t_end, t_eval=t_eval, rtol=rtol, atol=atol, dim=dim,
                       method="dop853")
-        assert df.attrs["status"] == "success" and df.attrs["method"] == "dop853"
+        assert df.attrs["status"] == "ok" and df.attrs["method"] == "dop853"
         sp = solve_ivp(lambda t, y: f(dim, y), (0.0, t_end), y0, method="DOP853", rtol=rtol,
                        atol=atol, t_eval=t_eval)
         assert sp.success
@@ -371,10 +310,10 @@ def test_adaptive_accuracy_and_cost_track_scipys_dop853(dim):
 @pytest.mark.parametrize("dim", [2, 3])
 def test_determinant_is_conserved(dim):
     # tr Psi = log det A is linear in the state with d(tr Psi)/dt = 0 at every state, so every
-    # stage, the step and both dense outputs keep it to rounding.
+    # stage, the step and both dense outputs keep it to rounding; simulate's outputs show it.
     df = simulate(0.4, velocity_gradient=SHEAR, axes=AXES[dim], orientation=ANGLES[dim],
                   t_end=30.0, n_out=61, rtol=1e-8, atol=1e-10, dim=dim, method="dop853")
-    assert df.attrs["status"] == "success" and len(df) == 61
+    assert df.attrs["status"] == "ok" and len(df) == 61
     volume = df.a * df.b * (df.c if dim == 3 else 1.0)  # sqrt(det A); 1 initially
     np.testing.assert_allclose(volume, 1.0, rtol=0, atol=1e-12)
     shape = np.empty((len(df), dim, dim))
@@ -383,10 +322,6 @@ def test_determinant_is_conserved(dim):
             shape[:, i, j] = shape[:, j, i] = df[f"A_{i + 1}{j + 1}"]
     det = np.linalg.det(shape)
     np.testing.assert_allclose(det, 1.0, rtol=0, atol=1e-11)
-    status, y, _ = _run(np.linspace(0.0, 30.0, 61), dim=dim, rtol=1e-8, atol=1e-10, g=0.4)
-    assert status == STATUS_SUCCESS
-    trace = y[:, :dim].sum(axis=1)
-    np.testing.assert_allclose(trace, trace[0], rtol=0, atol=1e-13)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -395,7 +330,7 @@ def test_agrees_with_dopri5_at_tight_tolerance(dim):
               "t_end": 15.0, "n_out": 31, "rtol": 1e-10, "atol": 1e-12, "dim": dim}
     eighth = simulate(0.4, method="dop853", **kwargs)
     fifth = simulate(0.4, method="dopri5", **kwargs)
-    assert eighth.attrs["status"] == fifth.attrs["status"] == "success"
+    assert eighth.attrs["status"] == fifth.attrs["status"] == "ok"
     columns = [*frame_columns(dim), "a", "b", "theta", "Xi_12"]
     np.testing.assert_allclose(eighth[columns].to_numpy(), fifth[columns].to_numpy(), rtol=0,
                                atol=1e-7)
@@ -431,6 +366,17 @@ def test_error_norm_is_hairers():
             expected, rel=1e-13)
 
 
+def dop853_next_step(h, err, rejected_last):
+    """The next step size after an accepted step, as dop853.attempt computes it."""
+    return control.next_step_size(h, err, 1.0, rejected_last, dop853.EXPONENT, 0.0,
+                                  dop853.SAFETY, dop853.FAC_MIN, dop853.FAC_MAX)
+
+
+def dop853_retry_step(h, err):
+    """The retry step size after a rejection, as dop853.attempt computes it."""
+    return control.retry_step_size(h, err, dop853.EXPONENT, dop853.SAFETY, dop853.FAC_MIN)
+
+
 def test_step_size_controller():
     # dop853.f defaults: WORK(2) = 0.9, WORK(3) = 0.333, WORK(4) = 6; exponent 1/8 (BETA = 0).
     assert (dop853.SAFETY, dop853.FAC_MIN, dop853.FAC_MAX) == (0.9, 0.333, 6.0)
@@ -438,38 +384,15 @@ def test_step_size_controller():
     h = 0.7
     for err in (0.0, 1e-30, 1e-12, 1e-6, 0.01, 0.3, 0.9, 1.0):
         factor = 6.0 if err == 0.0 else min(6.0, max(0.333, 0.9 * err ** -0.125))
-        assert dop853.dop853_next_step(h, err, False) == pytest.approx(h * factor, rel=1e-14)
-        h_new = dop853.dop853_next_step(h, err, False)
+        assert dop853_next_step(h, err, False) == pytest.approx(h * factor, rel=1e-14)
+        h_new = dop853_next_step(h, err, False)
         assert 0.9 * h * (1 - 1e-14) <= h_new <= 6.0 * h * (1 + 1e-14)
         # After a rejection, no growth.
-        assert dop853.dop853_next_step(h, err, True) == pytest.approx(min(h * factor, h))
-    assert dop853.dop853_next_step(h, 0.0, False) == pytest.approx(6.0 * h)
+        assert dop853_next_step(h, err, True) == pytest.approx(min(h * factor, h))
+    assert dop853_next_step(h, 0.0, False) == pytest.approx(6.0 * h)
     for err in (1.0 + 1e-9, 1.5, 10.0, 1e3, 1e12, 1e300):
-        h_new = dop853.dop853_retry_step(h, err)
+        h_new = dop853_retry_step(h, err)
         assert h_new == pytest.approx(h * max(0.333, 0.9 * err ** -0.125), rel=1e-14)
         assert 0.333 * h * (1 - 1e-14) <= h_new < h
     for err in (math.inf, math.nan):
-        assert dop853.dop853_retry_step(h, err) == pytest.approx(0.333 * h)
-
-
-def test_fsal_costs_twelve_evaluations_per_attempted_step():
-    status, _, stats = _run([10.0], rtol=1e-6, atol=1e-9)
-    assert status == STATUS_SUCCESS
-    n_acc, n_rej, n_rhs, rows = stats
-    assert rows == 1 and n_acc > 0
-    # + f(y0) + the initial-step probe (+ 3 dense stages if the last step builds the
-    # extension for its end point t_end, where the step's own end state would do).
-    assert n_rhs - 12 * (n_acc + n_rej) - 2 in (0, 3), stats
-
-
-def test_status_codes():
-    status, _, stats = _run([50.0], max_steps=10)
-    assert status == STATUS_MAX_STEPS
-    assert stats[0] + stats[1] == 10
-    status, _, _ = _run([1.0], rtol=1e-300, atol=1e-300)
-    assert status == STATUS_STEP_UNDERFLOW
-    y_bad = np.full(12, np.nan)
-    status, _, _ = _run([1.0], y0=y_bad)
-    assert status == STATUS_NON_FINITE
-    status, _, _ = _run([1.0], y0=y_bad, h_fixed=0.1)
-    assert status == STATUS_NON_FINITE
+        assert dop853_retry_step(h, err) == pytest.approx(0.333 * h)

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from softparticles.kernels.linalg import (
+from softparticles.kernels.math.linalg import (
     eigh3,
     eigh3_fast,
     solve3,

@@ -5,8 +5,7 @@ import pytest
 import scipy.integrate as si
 
 import naive
-from helpers import SHEAR, SYM3, pack_state, random_rotation
-from softparticles.kernels.model import new_workspace, rhs_2d, rhs_3d
+from helpers import SYM3, model_rhs, pack_state, random_rotation
 
 
 def _log_derivative(a, a_rate):
@@ -43,7 +42,6 @@ def _random_case(rng, dim, G):
 @pytest.mark.parametrize("dim", [2, 3])
 def test_strain_rate_vorticity_and_stress_rate_match_reference(dim):
     rng = np.random.default_rng(10 + dim)
-    kernel = rhs_3d if dim == 3 else rhs_2d
     for G in (0.05, 0.7, 4.0):
         for _ in range(6):
             shape, tau, finger, l0 = _random_case(rng, dim, G)
@@ -51,9 +49,9 @@ def test_strain_rate_vorticity_and_stress_rate_match_reference(dim):
             l0_3 = np.zeros((3, 3))
             l0_3[:dim, :dim] = l0
             y = pack_state(dim, shape, tau)
-            dydt = np.zeros_like(y)
-            ws = new_workspace()
-            kernel(y, dydt, l0_3, 2.0 / G, 0, ws)
+            f = model_rhs(dim, G, l0_3)
+            dydt = f(y)
+            ws = f.ws
             d_lab = ws[0] @ ws[2] @ ws[0].T
             w_lab = ws[0] @ ws[3] @ ws[0].T
             scale = 1.0 + np.max(np.abs(tau))
@@ -75,8 +73,7 @@ def test_regular_at_a_sphere(dim):
         shape = np.eye(dim)
         shape[0, 0] += offset
         y = pack_state(dim, shape, np.zeros((dim, dim)))
-        dydt = np.zeros_like(y)
-        (rhs_3d if dim == 3 else rhs_2d)(y, dydt, SHEAR, 2.0 / 0.3, 0, new_workspace())
+        dydt = model_rhs(dim, 0.3)(y)
         assert np.all(np.isfinite(dydt))
         # Sphere, no stress: D^p = (I - 2K/5)^-1 D0 = 5/3 D0, so d(log A)/dt = 2 D^p.
         k = 1.0 / 5.0 if dim == 3 else 1.0 / 4.0
@@ -88,9 +85,5 @@ def test_quadrature_path_gives_the_same_rhs():
     rng = np.random.default_rng(12)
     shape, tau, _, l0 = _random_case(rng, 3, 0.5)
     y = pack_state(3, shape, tau)
-    out = []
-    for method in (0, 1):
-        dydt = np.zeros_like(y)
-        rhs_3d(y, dydt, l0, 4.0, method, new_workspace())
-        out.append(dydt)
+    out = [model_rhs(3, 0.5, l0, shape_tensors=method)(y) for method in (0, 1)]
     np.testing.assert_allclose(out[0], out[1], atol=1e-11 * (1 + np.max(np.abs(tau))) ** 2)

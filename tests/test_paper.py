@@ -12,7 +12,7 @@ from softparticles import simulate
 def test_2d_circle_reaches_the_closed_form_steady_state(G):
     # (5.1)-(5.8). The approach is slow at large G (weakly damped), hence the long run.
     df = simulate(G, dim=2, t_end=300.0 if G < 3 else 400.0, n_out=3, rtol=1e-10, atol=1e-12)
-    assert df.attrs["status"] == "success"
+    assert df.attrs["status"] == "ok"
     end = df.iloc[-1]
     ref = naive.steady_2d_shear(G)
     assert end.omega1 == pytest.approx(ref["omega"], abs=1e-6)
@@ -80,7 +80,7 @@ def test_rigid_limit_tumbles_with_jeffery_period(dim, r):
         axes = (r ** (2 / 3), r ** (-1 / 3), r ** (-1 / 3))  # prolate spheroid, axis along x1
     period = naive.jeffery_period(r)
     df = simulate(1e-3, dim=dim, axes=axes, t_end=2.2 * period, n_out=4001)
-    assert df.attrs["status"] == "success"
+    assert df.attrs["status"] == "ok"
     assert np.all(np.diff(df.theta.to_numpy()) < 0.0)  # tumbling: theta decreases steadily
     half_turns = np.diff(_half_turn_times(df))
     assert half_turns.size >= 3

@@ -14,7 +14,7 @@ import pytest
 import scipy.linalg as sl
 import scipy.special as ss
 
-from softparticles.kernels.model import new_workspace, rhs
+from helpers import model_rhs
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 prototype = importlib.import_module("prototype")
@@ -48,14 +48,14 @@ def test_prototype_rhs_is_the_package_model():
         a = q @ np.diag(squared / np.prod(squared) ** (1.0 / 3.0)) @ q.T
         tau = rng.normal(size=(3, 3))
         tau = tau + tau.T
-        two_over_g = 2.0 / 10 ** rng.uniform(-2.0, 1.0)
+        g = 10 ** rng.uniform(-2.0, 1.0)
+        two_over_g = 2.0 / g
         y_proto = np.array([a[i, j] for i, j in pairs] + [tau[i, j] for i, j in pairs])
         d_proto = np.empty(12)
         prototype.prototype_rhs(y_proto, d_proto, l0, two_over_g)
         psi = sl.logm(a).real
         y_pkg = np.array([psi[i, j] for i, j in pairs] + [tau[i, j] for i, j in pairs])
-        d_pkg = np.empty(12)
-        rhs(3, y_pkg, d_pkg, l0, two_over_g, 0, new_workspace())
+        d_pkg = model_rhs(3, g, l0)(y_pkg)
         np.testing.assert_allclose(d_proto[6:], d_pkg[6:], rtol=1e-10,
                                    atol=1e-10 * np.abs(d_pkg[6:]).max())
         d_psi = np.zeros((3, 3))

@@ -5,8 +5,8 @@ kernels and some of which loaded them from the cache; with value-changing fastma
 differed in the last bit (see softparticles._jit). This runs the same chunk in a process with
 an empty cache (cold compile), in one reusing that cache, and in this process, and compares the
 three bit for bit. The cold process also shows that a 2-D DOP853 chunk compiled only its own
-dimension's and stepper's code: the per-case kernels take ``dim`` and the stepper as closure
-constants, which must reach ``integrate_case`` as literals.
+dimension's and stepper's code: the per-case kernels take the model variant and the stepper as
+closure constants, which must reach the step loop as literals.
 """
 
 import os
@@ -35,10 +35,10 @@ def chunk_result() -> pd.DataFrame:
 
 def compiled_callees() -> list[int]:
     """How many signatures the one-dimension and one-stepper callees have compiled."""
-    from softparticles.kernels.dop853 import dop853_dense
-    from softparticles.kernels.dopri5 import dopri5_dense
-    from softparticles.kernels.model import rhs_2d, rhs_3d
-    from softparticles.kernels.rosenbrock import lu_factor_small
+    from softparticles.kernels.math.linalg import lu_factor_small
+    from softparticles.kernels.model.rhs import rhs_2d, rhs_3d
+    from softparticles.kernels.ode.dop853 import dop853_dense
+    from softparticles.kernels.ode.dopri5 import dopri5_dense
 
     return [len(f.signatures) for f in
             (rhs_2d, dop853_dense, rhs_3d, lu_factor_small, dopri5_dense)]

@@ -12,24 +12,23 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from helpers import SHEAR, frame_from_angles, initial_state
+from helpers import SHEAR, bind_model, frame_from_angles, initial_state, model_rhs
 from softparticles.api import simulate
-from softparticles.kernels.dense import dense_eval, dense_rate
-from softparticles.kernels.dopri5 import error_norm
-from softparticles.kernels.model import new_workspace, rhs
-from softparticles.kernels.rosenbrock import (
+from softparticles.kernels.math.linalg import lu_factor_small, lu_solve_small
+from softparticles.kernels.model.layout import new_workspace as new_model_workspace
+from softparticles.kernels.model.params import pack_params
+from softparticles.kernels.ode.control import error_norm
+from softparticles.kernels.ode.dense import dense_eval, dense_rate
+from softparticles.kernels.ode.rodas4 import (
     GAMMA,
     jacobian_fd,
-    lu_factor_small,
-    lu_solve_small,
-    new_rodas_controller,
-    new_rosenbrock_workspace,
+    new_workspace,
     rodas4_step,
     rodas4_step_with_jacobian,
     rodas_next_step,
 )
 
-WS = new_workspace()
+WS = new_model_workspace()
 AXES = {2: (1.6, 1.0 / 1.6), 3: (2.0, 1.0, 0.5)}  # unit determinant
 ANGLES = {2: (0.3,), 3: (0.3, 0.2, 0.1)}  # see checks.rotation_from_angles
 
@@ -40,10 +39,16 @@ def ellipsoid_state(dim):
     return y0
 
 
+bound = functools.cache(bind_model)
+
+
+@functools.cache
+def _rhs(dim, G):
+    return model_rhs(dim, G)
+
+
 def f(dim, y, G):
-    out = np.empty_like(y)
-    rhs(dim, y, out, SHEAR, 2.0 / G, 0, WS)
-    return out
+    return _rhs(dim, G)(y)
 
 
 @functools.cache
@@ -59,9 +64,9 @@ class Rodas:
     """Work arrays of one integration and thin wrappers around the kernels."""
 
     def __init__(self, dim, G, y0, rtol=1e-6, atol=1e-8):
-        self.dim, self.two_over_g, self.rtol, self.atol = dim, 2.0 / G, rtol, atol
+        self.dim, self.params, self.rtol, self.atol = dim, pack_params(G, SHEAR), rtol, atol
         n = y0.size
-        self.rws = new_rosenbrock_workspace(n)
+        self.rws = new_workspace(n)
         self.y = np.array(y0, dtype=float)
         self.f0 = f(dim, self.y, G)
         self.y_new = np.empty(n)
@@ -69,9 +74,9 @@ class Rodas:
         self.dense = np.empty((4, n))
 
     def step(self, h, reuse_jacobian=False):
-        kernel = rodas4_step_with_jacobian if reuse_jacobian else rodas4_step
-        return kernel(self.dim, SHEAR, self.two_over_g, 0, WS, self.y, self.f0, float(h),
-                      self.rtol, self.atol, self.rws, self.y_new, self.f_new, self.dense)
+        kernel = bound(rodas4_step_with_jacobian if reuse_jacobian else rodas4_step, self.dim)
+        return kernel(self.params, WS, 0.0, self.y, self.f0, float(h), self.rtol, self.atol,
+                      self.rws, self.y_new, self.f_new, self.dense)
 
     def accept(self):
         self.y[:] = self.y_new
@@ -94,7 +99,7 @@ def adaptive(dim, G, t_end, rtol, atol, h0=1e-4):
     """Error-controlled RODAS4 integration to t_end, reusing J after a rejection."""
     n = ellipsoid_state(dim).size
     r = Rodas(dim, G, ellipsoid_state(dim), rtol, atol)
-    control = new_rodas_controller()
+    control = r.rws[7]
     t, h = 0.0, h0
     accepted = rejected = fresh_jacobians = 0
     n_rhs = 1  # f(y0)
@@ -128,21 +133,8 @@ def orders(hs, errors):
 
 
 # --------------------------------------------------------------------------------------------
-# Orders of accuracy (non-stiff, G = 0.5)
+# Single steps (non-stiff, G = 0.5); the global order is in test_steppers.py
 # --------------------------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("dim", [2, 3])
-def test_global_error_is_fourth_order(dim):
-    G, t_end = 0.5, 2.0
-    ref = reference(dim, G, t_end, "DOP853", 1e-13).y[:, -1]
-    hs = [0.05, 0.025, 0.0125]
-    errors = [np.max(np.abs(fixed_steps(dim, G, ellipsoid_state(dim), h,
-                                        round(t_end / h))[0] - ref)) for h in hs]
-    p = orders(hs, errors)
-    print(f"\n[{dim}-D] global errors {errors}, orders {p}")
-    # Approached from above (4.5 -> 4.3 -> 4.0 as h shrinks); order 3 or 5 would fail.
-    assert np.all((p > 3.8) & (p < 4.7)), p
 
 
 @pytest.fixture(scope="module", params=[2, 3])
@@ -290,9 +282,10 @@ def test_jacobian_matches_central_differences(dim, G, stress):
     n = y.size
     if stress == "random":
         y[n // 2:] = 0.3 * np.random.default_rng(3).normal(size=n // 2)
-    rws = new_rosenbrock_workspace(n)
+    rws = new_workspace(n)
     jac = rws[0]
-    assert jacobian_fd(dim, SHEAR, 2.0 / G, 0, WS, y, f(dim, y, G), jac, rws[4], rws[5]) == n
+    assert bound(jacobian_fd, dim)(pack_params(G, SHEAR), WS, 0.0, y, f(dim, y, G), jac, rws[4],
+                                   rws[5]) == n
     expected = central_difference_jacobian(dim, y, G)
     scale = np.max(np.abs(expected))
     assert np.max(np.abs(jac - expected)) < 1e-6 * scale  # measured 1e-8 - 1e-7
@@ -368,7 +361,7 @@ def test_error_norm_is_the_scaled_rms():
 
 
 def test_step_size_controller():
-    control = new_rodas_controller()
+    control = new_workspace(6)[7]
     # First accepted step: standard proposal h * 0.9 err^(-1/4), clamped to [0.2, 6].
     assert rodas_next_step(1.0, 0.0625, control) == pytest.approx(1.8)
     assert control.tolist()[:3] == [1.0, 0.0625, 0.0]

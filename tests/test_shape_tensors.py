@@ -5,7 +5,7 @@ import pytest
 
 import naive
 from softparticles import shape_tensors
-from softparticles.kernels.shape_tensors import (
+from softparticles.kernels.math.shape_tensors import (
     shape_coefficients_3d,
     shape_coefficients_quadrature_3d,
 )
@@ -116,7 +116,7 @@ def test_symmetries(axes):
 
 
 def test_depolarization_integrals_sum_to_four_pi_and_match_quad():
-    from softparticles.kernels.shape_tensors import PAIR_I, PAIR_J, depolarization_integrals
+    from softparticles.kernels.math.shape_tensors import PAIR_I, PAIR_J, depolarization_integrals
 
     for axes in [(3.0, 1.5, 0.7), (1e3, 1.0, 1.0), (1.0, 1.0, 1.0 + 1e-9)]:
         x = np.asarray(axes) ** 2

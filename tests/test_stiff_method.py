@@ -5,8 +5,7 @@ import pandas as pd
 import pytest
 
 from softparticles import simulate
-from softparticles.engine import METHODS, STIFF_BELOW_G
-from softparticles.kernels.batch import METHOD_AUTO, METHOD_DOP853, METHOD_DOPRI5, METHOD_RODAS4
+from softparticles.engine import STIFF_BELOW_G
 from test_batch import run
 
 ROWS_2D = [
@@ -15,11 +14,6 @@ ROWS_2D = [
     (0.3, 1.0, 1.0, 0.0, "shear", None),     # steady
     (1.0, 0.5, 1.0, 0.0, "shear", None),
 ]
-
-
-def test_method_codes_follow_the_engine_names():
-    assert (METHODS[METHOD_DOPRI5], METHODS[METHOD_RODAS4], METHODS[METHOD_AUTO],
-            METHODS[METHOD_DOP853]) == ("dopri5", "rodas4", "auto", "dop853")
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -104,7 +98,7 @@ def test_simulate_auto_and_bad_input():
         assert simulate(below, t_end=1.0, n_out=2, dim=dim).attrs["method"] == "rodas4"
         assert simulate(above, t_end=1.0, n_out=2, dim=dim).attrs["method"] == "dop853"
     assert simulate(0.1, t_end=1.0, n_out=2, stiff_below_G=1.0).attrs["method"] == "rodas4"
-    with pytest.raises(ValueError, match=r"^method: expected one of dopri5, rodas4, auto, dop853"):
+    with pytest.raises(ValueError, match=r"^method: expected one of dopri5, rodas4, dop853, auto"):
         simulate(0.1, method="rk4")
     with pytest.raises(ValueError, match=r"^stiff_below_G: must be >= 0"):
         simulate(0.1, stiff_below_G=-1.0)

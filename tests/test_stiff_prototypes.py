@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from softparticles.kernels.model import new_workspace, rhs
+from helpers import model_rhs
+from softparticles.kernels.model.layout import new_workspace
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 stiff = importlib.import_module("stiff_methods")
@@ -110,10 +111,8 @@ def test_relaxation_solve_satisfies_its_equation():
         y = x.copy()
         stiff.solve_relaxation_2d(y, c, l0, ws)
         np.testing.assert_array_equal(y[:3], x[:3])
-        with_relaxation = np.empty(6)
-        without = np.empty(6)
-        rhs(2, y, with_relaxation, l0, 1.0, 0, ws)
-        rhs(2, y, without, l0, 0.0, 0, ws)
+        with_relaxation = model_rhs(2, 2.0, l0)(y)  # 2/G = 1
+        without = model_rhs(2, np.inf, l0)(y)  # 2/G = 0
         d_lab = with_relaxation[3:] - without[3:]  # D^p at y, lab frame (11, 22, 12)
         np.testing.assert_allclose(y[3:] - x[3:], c * d_lab, rtol=1e-11,
                                    atol=1e-12 * max(1.0, np.abs(y[3:]).max()))

@@ -134,7 +134,7 @@ def test_documented_example_is_a_valid_study():
     ({"integration.h_max": 0.0}, "integration.h_max: must be > 0"),
     ({"integration.tend": 5.0}, "integration.tend: unknown key (did you mean 't_end'?)"),
     ({"integration.method": "rodas"}, "integration.method: expected one of dopri5, rodas4, "
-                                      "auto, dop853, got 'rodas' (did you mean 'rodas4'?)"),
+                                      "dop853, auto, got 'rodas' (did you mean 'rodas4'?)"),
     ({"integration.method": 4}, "integration.method: expected one of"),
     ({"integration.stiff_below_G": -0.1}, "integration.stiff_below_G: must be >= 0"),
     ({"integration.stiff_below_G": float("nan")}, "integration.stiff_below_G:"),

@@ -78,28 +78,22 @@ def jit(func=None, *, allocates=False, signature=None, **overrides):
 def _named_after_constants(func):
     """Append the values ``func`` closes over to its ``__qualname__`` (see the module docstring).
 
-    Only numbers, strings and compiled kernels have a name that says what they are; any other
-    constant is refused, since two different values could then look the same.
+    Only numbers and strings are allowed: they name the code they select, and numba's cache
+    keys them by value. A kernel a closure calls must be a global of its module instead (a
+    compiled kernel in a closure cell would make the cache key differ in every process).
     """
     if not func.__closure__:
         return func
     names = []
     for var, cell in zip(func.__code__.co_freevars, func.__closure__, strict=True):
-        names.append(f"{var}={_constant_name(var, cell.cell_contents, func)}")
+        value = cell.cell_contents
+        if not isinstance(value, (bool, int, float, str)):
+            raise TypeError(
+                f"{func.__qualname__}: a compiled closure may close over numbers and strings "
+                f"only (they name its machine code), not {var} = {type(value).__name__}")
+        names.append(f"{var}={value!r}")
     func.__qualname__ = f"{func.__qualname__}[{','.join(names)}]"
     return func
-
-
-def _constant_name(var, value, func):
-    if isinstance(value, (bool, int, float, str)):
-        return repr(value)
-    if isinstance(value, numba.core.registry.CPUDispatcher):  # named after its constants too
-        return f"{value.py_func.__module__}.{value.py_func.__qualname__}"
-    if inspect.isfunction(value) and not value.__closure__:
-        return f"{value.__module__}.{value.__qualname__}"
-    raise TypeError(
-        f"{func.__qualname__}: a compiled closure may close over numbers, strings and kernels "
-        f"only (they name its machine code), not {var} = {type(value).__name__}")
 
 
 def holds_array(ty) -> bool:
@@ -133,31 +127,6 @@ def _refusing_returned_arrays(dispatcher):
     return dispatcher
 
 
-_SPECIALISATIONS = {}
-
-
-def call_with_literals(dispatcher, args, literal):
-    """``dispatcher(*args)``, for a kernel calling ``numba.literally`` on the ``args[literal]``.
-
-    Through the dispatcher, every such call first types those arguments as plain integers,
-    fails on ``literally`` and retries with literal types: about 12 ms per call, measured. So
-    the compiled entry point of each specialisation is looked up once, after its first call,
-    and called directly afterwards.
-    """
-    if not isinstance(dispatcher, numba.core.registry.CPUDispatcher):
-        return dispatcher(*args)  # NUMBA_DISABLE_JIT=1
-    key = tuple(numba.types.literal(a) if i in literal else numba.typeof(a)
-                for i, a in enumerate(args))
-    entry = _SPECIALISATIONS.get((dispatcher, key))
-    if entry is not None:
-        return entry(*args)
-    result = dispatcher(*args)
-    compiled = dispatcher.overloads.get(key)
-    if compiled is not None:
-        _SPECIALISATIONS[dispatcher, key] = compiled.entry_point
-    return result
-
-
 def overload_options() -> dict:
     """``jit_options`` for a ``numba.extending.overload`` implementation compiled as a kernel.
 
@@ -168,26 +137,48 @@ def overload_options() -> dict:
     return {**options, "_nrt": False}
 
 
-def specialise_on_literal(plain, implementation_for, **overload_kwargs):
-    """Compile only ``implementation_for(value)`` where ``plain``'s first argument is a literal.
+def specialise_on_literal(plain, implementation_for, literals=1, **overload_kwargs):
+    """Compile only ``implementation_for(*values)`` where ``plain``'s first arguments are literals.
 
     numba types every branch of ``if code == ...`` even for a literal ``code`` (its branch
     pruning resolves only comparisons with None), so a kernel branching on a dimension or a
     stepper code would type, lower and optimise the code of every value. This registers an
-    overload of the plain Python function ``plain``: called with an integer-literal first
-    argument, numba compiles ``implementation_for(value)`` instead (a Python function with
-    ``plain``'s parameters); with a run-time value, ``plain`` itself, branch and all. ``plain``
-    also stays the code path under ``NUMBA_DISABLE_JIT=1``. ``overload_kwargs`` go to
-    ``numba.extending.overload`` (``inline``, ``jit_options``).
+    overload of the plain Python function ``plain``: called with integer literals as its first
+    ``literals`` arguments (compile-time constants: closure constants of a kernel, or literal
+    arguments passed on), numba compiles ``implementation_for(*values)`` instead, a Python
+    function with ``plain``'s parameters. Called with run-time values from compiled code, it is a
+    typing error. ``plain`` is the code path under ``NUMBA_DISABLE_JIT=1``. ``overload_kwargs`` go
+    to ``numba.extending.overload`` (``inline``, ``jit_options``).
     """
     def typing(*arg_types):
-        first = arg_types[0]
-        if isinstance(first, types.IntegerLiteral):
-            return implementation_for(first.literal_value)
-        return plain
+        leading = arg_types[:literals]
+        if all(isinstance(t, types.IntegerLiteral) for t in leading):
+            return implementation_for(*(t.literal_value for t in leading))
+        return None
 
     typing.__signature__ = inspect.signature(plain)  # numba checks it against the impls'
     overload(plain, prefer_literal=True, **overload_kwargs)(typing)
+
+
+def forwarding(plain, target, *constants):
+    """A function with ``plain``'s parameters that calls ``target(*constants, *tail)``.
+
+    For overload implementations: ``target`` (a kernel) takes ``constants`` (compile-time values
+    the literal codes decoded into, passed as literals) and then a tail of ``plain``'s
+    parameters; the leading parameters it does not take (the codes that chose it) are dropped.
+    """
+    names = list(inspect.signature(plain).parameters)
+    wanted = list(inspect.signature(getattr(target, "py_func", target)).parameters)
+    tail = wanted[len(constants):]
+    if names[len(names) - len(tail):] != tail:
+        raise TypeError(f"{target} takes ({', '.join(wanted)}), expected {len(constants)} "
+                        f"constants and a tail of ({', '.join(names)})")
+    given = [f"_constant_{i}" for i in range(len(constants))]
+    source = (f"def forward({', '.join(names)}):\n"
+              f"    return target({', '.join(given + tail)})\n")
+    namespace = {"target": target, **dict(zip(given, constants, strict=True))}
+    exec(compile(source, f"<forwarding to {target}>", "exec"), namespace)
+    return namespace["forward"]
 
 
 def jit_parallel(func=None, **overrides):
@@ -203,9 +194,10 @@ CACHE_EPOCH = 2
 
 
 def kernel_source_hash() -> str:
-    """SHA-256 of the kernel sources, this file, numba's version and :data:`CACHE_EPOCH`."""
+    """SHA-256 of the kernel sources, ``codes.py``, this file, numba's version and the epoch."""
     digest = hashlib.sha256(f"{numba.__version__} epoch {CACHE_EPOCH}".encode())
-    sources = [Path(__file__).resolve(), *sorted((PACKAGE_DIR / "kernels").rglob("*.py"))]
+    sources = [Path(__file__).resolve(), PACKAGE_DIR / "codes.py",
+               *sorted((PACKAGE_DIR / "kernels").rglob("*.py"))]
     for path in sources:
         digest.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
         digest.update(path.read_bytes())

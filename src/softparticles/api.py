@@ -29,7 +29,7 @@ def initial_state(dim, axes, frame, tau0=None):
     frame : float64[3, 3]
         Columns are the directions of a, b, c.
     tau0 : float64[3, 3], optional
-        Initial extra stress (lab frame); zero by default.
+        Initial stress ``tau`` (lab frame); zero by default.
 
     Returns
     -------
@@ -37,15 +37,15 @@ def initial_state(dim, axes, frame, tau0=None):
     mu0 : float64[3]
         ``2 log(axes)`` (third entry 0 in 2-D).
     """
+    from .kernels.model import initial
+    from .kernels.model.layout import n_state
+
     mu0 = np.zeros(3)
     mu0[:dim] = 2.0 * np.log(axes)
-    psi = frame @ np.diag(mu0) @ frame.T
-    tau = np.zeros((3, 3)) if tau0 is None else tau0
-    if dim == 2:
-        y0 = np.array([psi[0, 0], psi[1, 1], psi[0, 1], tau[0, 0], tau[1, 1], tau[0, 1]])
-    else:
-        idx = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
-        y0 = np.array([psi[i, j] for i, j in idx] + [tau[i, j] for i, j in idx])
+    y0 = np.empty(n_state(dim))
+    tau = np.zeros((3, 3)) if tau0 is None else np.ascontiguousarray(tau0, dtype=np.float64)
+    initial.initial_state(dim, np.ascontiguousarray(frame, dtype=np.float64), mu0, tau,
+                          np.empty((3, 3)), y0)
     return y0, mu0
 
 
@@ -127,9 +127,10 @@ def simulate(
         ``attrs`` holds ``status``, ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
         ``velocity_gradient``, ``method`` (the stepper used).
     """
-    from .engine import AUTO_EXPLICIT, METHODS, STEPPER_LABELS, stiff_threshold
-    from .kernels.dopri5 import STATUS_NAMES
-    from .kernels.trajectory import integrate_trajectory  # compiled on first use
+    from .codes import METHODS, STATUS_LABELS, STEPPER_LABELS, model_code, stiff_threshold
+    from .kernels.drivers.trajectory import N_OBSERVABLES, integrate_trajectory
+    from .kernels.model.params import pack_params
+    from .kernels.ode.registry import stepper_codes
 
     dim = checks.dimension(dim)
     G = checks.positive_float(G, "G")
@@ -155,9 +156,8 @@ def simulate(
     if stiff_below_G is not None:
         stiff_below_G = checks.nonnegative_float(stiff_below_G, "stiff_below_G")
     stiff_below_G = stiff_threshold(stiff_below_G, dim)
-    if method == "auto":
-        method = "rodas4" if G < stiff_below_G else AUTO_EXPLICIT
-    stepper = STEPPER_LABELS.index(method)
+    stepper = int(stepper_codes(method, G, stiff_below_G))
+    method = STEPPER_LABELS[stepper]
     extra_row = False  # t_end appended to t_eval only to integrate that far, not reported
     if t_eval is None:
         n_out = checks.positive_int(n_out, "n_out")
@@ -185,38 +185,48 @@ def simulate(
     mu_out = np.full((m, 3), np.nan)
     xi_out = np.full((m, 3, 3), np.nan)
     theta_out = np.full(m, np.nan)
+    obs_out = np.full((m, N_OBSERVABLES), np.nan)
     stats = np.zeros(4, dtype=np.int64)
+    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors])
     status = integrate_trajectory(
-        dim, l0, 2.0 / G, SHAPE_TENSOR_METHODS[shape_tensors], y0, frame, mu0, t_out, rtol,
-        atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out, stats,
-        stepper,
+        model, stepper, pack_params(G, l0), y0, np.ascontiguousarray(frame), mu0, t_out, rtol,
+        atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out, obs_out, stats,
     )
     rows = int(stats[3]) - (1 if extra_row and stats[3] == m else 0)
-    df = trajectory_frame(dim, l0, t_out[:rows], y_out[:rows], frame_out[:rows], mu_out[:rows],
-                          xi_out[:rows], theta_out[:rows])
+    df = trajectory_frame(dim, t_out[:rows], y_out[:rows], frame_out[:rows], mu_out[:rows],
+                          xi_out[:rows], theta_out[:rows], obs_out[:rows])
     df.attrs.update(
-        status=STATUS_NAMES[status], n_steps=int(stats[0]), n_rejected=int(stats[1]),
+        status=STATUS_LABELS[status], n_steps=int(stats[0]), n_rejected=int(stats[1]),
         n_rhs=int(stats[2]), G=G, dim=dim, velocity_gradient=l0.tolist(), method=method,
     )
     if status != 0:
         warnings.warn(
             f"integration stopped at t = {t_out[stats[3] - 1] if stats[3] else 0.0:.6g} "
-            f"with status {STATUS_NAMES[status]!r}; the trajectory is truncated",
+            f"with status {STATUS_LABELS[status]!r}; the trajectory is truncated",
             IntegrationWarning,
             stacklevel=2,
         )
     return df
 
 
-def trajectory_frame(dim, l0, t, y, frame, mu, xi, theta):
-    """Assemble the output DataFrame from the kernel's per-row arrays."""
-    from .kernels.tracking import DEGENERATE
+def trajectory_frame(dim, t, y, frame, mu, xi, theta, obs):
+    """Assemble the output DataFrame from the kernel's per-row arrays.
+
+    ``obs`` holds the kernels' observables per row (``kernels.analysis.sampler.OBSERVABLES``:
+    omega1, omega2, mu_int, N1, N2, phi, psi); the rest is presentation: semi-axes, D, the
+    tensors as columns, and NaN for angles that an equal pair of axes leaves undefined.
+    """
+    from .kernels.analysis.sampler import OBSERVABLES
+    from .kernels.analysis.tracking import DEGENERATE
+
+    observable = {name: obs[:, k] for k, name in enumerate(OBSERVABLES)}
     n = t.size
     axes = np.exp(0.5 * mu)
     a, b = axes[:, 0], axes[:, 1]
     nan = np.full(n, np.nan)
     c = axes[:, 2] if dim == 3 else nan
-    cols = {"t": t, "a": a, "b": b, "c": c, "omega1": b / a, "omega2": c / a if dim == 3 else nan}
+    cols = {"t": t, "a": a, "b": b, "c": c, "omega1": observable["omega1"],
+            "omega2": observable["omega2"]}
     # Angles are undefined for an axis that equals another in length.
     a_degenerate = np.abs(mu[:, 0] - mu[:, 1]) < DEGENERATE
     if dim == 3:
@@ -224,10 +234,8 @@ def trajectory_frame(dim, l0, t, y, frame, mu, xi, theta):
         bc_degenerate = a_degenerate | (np.abs(mu[:, 1] - mu[:, 2]) < DEGENERATE)
     cols["theta"] = np.where(a_degenerate, np.nan, theta)
     if dim == 3:
-        cols["phi"] = np.where(a_degenerate, np.nan,
-                               np.arcsin(np.clip(frame[:, 2, 0], -1.0, 1.0)))
-        cols["psi"] = np.where(bc_degenerate, np.nan,
-                               np.arctan2(frame[:, 2, 1], frame[:, 2, 2]))
+        cols["phi"] = np.where(a_degenerate, np.nan, observable["phi"])
+        cols["psi"] = np.where(bc_degenerate, np.nan, observable["psi"])
     else:
         cols["phi"] = nan
         cols["psi"] = nan
@@ -252,8 +260,6 @@ def trajectory_frame(dim, l0, t, y, frame, mu, xi, theta):
             if dim == 2 and (i == 2 or j == 2):
                 col = nan
             cols[f"{name}_{labels[i]}{labels[j]}"] = col
-    d0_12 = 0.5 * (l0[0, 1] + l0[1, 0])
-    cols["mu_int"] = xi[:, 0, 1] / (2.0 * d0_12) if d0_12 != 0.0 else nan
-    cols["N1"] = xi[:, 0, 0] - xi[:, 1, 1]
-    cols["N2"] = xi[:, 1, 1] - xi[:, 2, 2] if dim == 3 else nan
+    for name in ("mu_int", "N1", "N2"):
+        cols[name] = observable[name]
     return pd.DataFrame(cols)

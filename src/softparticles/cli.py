@@ -141,7 +141,7 @@ def _simulate(args, parser) -> int:
             {k: v for k, v in df.attrs.items()}, default=str
         ).encode()
         pq.write_table(table.replace_schema_metadata(meta), args.out)
-    if df.attrs["status"] != "success":
+    if df.attrs["status"] != "ok":
         print(f"softparticles: integration ended with status {df.attrs['status']}",
               file=sys.stderr)
         return 1

@@ -9,6 +9,21 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .codes import (  # the labels of the codes the kernels write, and the stepper policy
+    AUTO_EXPLICIT,
+    METHODS,
+    REGIME_LABELS,
+    STATUS_LABELS,
+    STEPPER_LABELS,
+    STIFF_BELOW_G,
+    stiff_threshold,
+)
+
+__all__ = ["AUTO_EXPLICIT", "CASE_COLUMNS", "CLASSIFICATION_DEFAULTS", "ENGINE_REVISION",
+           "INTEGRATION_DEFAULTS", "METHODS", "REGIME_LABELS", "STATUS_LABELS", "STEPPER_LABELS",
+           "STIFF_BELOW_G", "SUMMARY_COLUMNS", "evaluate_chunk", "stiff_threshold",
+           "summary_frame"]
+
 #: Input columns a case table must have (one row per case), with units.
 CASE_COLUMNS = (
     ("case_id", "int64", "", "stable index of the case in the study"),
@@ -23,10 +38,6 @@ CASE_COLUMNS = (
     *((f"L0_{i}{j}", "float64", "1/time", f"velocity gradient du_{i}/dx_{j}")
       for i in (1, 2, 3) for j in (1, 2, 3)),
 )
-
-STATUS_LABELS = ("ok", "max_steps", "step_underflow", "non_finite")
-STEPPER_LABELS = ("dopri5", "rodas4", "dop853")  # kernels.dopri5.STEPPER_*
-REGIME_LABELS = ("steady", "trembling", "tumbling", "stretching", "undetermined", "failed")
 
 #: Summary columns added by :func:`evaluate_chunk`, with units and meaning.
 SUMMARY_COLUMNS = (
@@ -81,16 +92,6 @@ SUMMARY_COLUMNS = (
 #: Integration settings and their defaults.
 INTEGRATION_DEFAULTS = {"t_end": 200.0, "rtol": 1e-6, "atol": 1e-9, "max_steps": 500_000,
                         "h_max": float("inf"), "method": "auto", "stiff_below_G": None}
-#: Default of ``stiff_below_G`` (None) by dimension: about the measured break-even G of RODAS4
-#: and DOP853 at rtol 1e-6, which depends on the cases (README, "Steppers").
-STIFF_BELOW_G = {2: 0.01, 3: 0.003}
-#: Values of ``integration.method``: explicit Dormand-Prince 5(4), the Rosenbrock method RODAS4
-#: (L-stable, for the stiff stress relaxation at small G), "auto" = RODAS4 for the cases with
-#: ``G < stiff_below_G`` and :data:`AUTO_EXPLICIT` for the others, or explicit Dormand-Prince
-#: 8(5,3). The order matches the ``METHOD_*`` codes of ``kernels/batch.py``.
-METHODS = ("dopri5", "rodas4", "auto", "dop853")
-#: The explicit stepper of ``method = "auto"``.
-AUTO_EXPLICIT = "dop853"
 #: Raised whenever the engine's results for an unchanged study spec change (2: DOP853 as the
 #: explicit stepper of "auto", Simpson window means, turn-limited steps; 3: the 3-D right-hand
 #: side's frame changes reordered, 3-D results differ in rounding; 4: a process that loaded
@@ -130,44 +131,32 @@ def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classificat
     pandas.DataFrame
         ``cases`` followed by the columns of :data:`SUMMARY_COLUMNS`, same row order.
     """
-    from .kernels.batch import run_batch
+    from .codes import model_code
+    from .kernels.drivers.batch import run_batch, settings_vector
+    from .kernels.model.params import pack_params
+    from .kernels.ode.registry import stepper_codes
 
     n = len(cases)
     g = cases["G"].to_numpy(np.float64)
-    aspect_b = cases["aspect_b"].to_numpy(np.float64)
-    aspect_c = cases["aspect_c"].to_numpy(np.float64) if dim == 3 else np.ones(n)
-    angles = np.radians(cases[["theta0_deg", "phi0_deg", "psi0_deg"]].to_numpy(np.float64))
+    shapes = np.empty((n, 5))
+    shapes[:, 0] = cases["aspect_b"].to_numpy(np.float64)
+    shapes[:, 1] = cases["aspect_c"].to_numpy(np.float64) if dim == 3 else 1.0
+    shapes[:, 2:] = np.radians(cases[["theta0_deg", "phi0_deg", "psi0_deg"]].to_numpy(np.float64))
     l0 = np.empty((n, 3, 3))
     for i in range(3):
         for j in range(3):
             l0[:, i, j] = cases[f"L0_{i + 1}{j + 1}"].to_numpy(np.float64)
-    settings = settings_vector(integration, classification, dim)
-    floats, ints = run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads)
+    settings = settings_vector({**INTEGRATION_DEFAULTS, **integration, **classification})
+    steppers = stepper_codes(integration.get("method", "auto"), g,
+                             stiff_threshold(integration.get("stiff_below_G"), dim))
+    floats, ints = run_batch(model_code(dim), shapes, pack_params(g, l0), settings, steppers,
+                             threads)
     return summary_frame(cases, floats, ints)
-
-
-def settings_vector(integration: dict, classification: dict, dim: int) -> np.ndarray:
-    """Pack the settings in the order the batch kernel reads them (see ``kernels/batch.py``)."""
-    return np.array([
-        float(integration["t_end"]), float(integration["rtol"]), float(integration["atol"]),
-        float(integration["max_steps"]), float(integration.get("h_max", np.inf)),
-        float(classification["transient"]), float(classification["periods"]),
-        float(classification["steady_tol"]), float(classification["steady_hold"]),
-        float(classification["max_aspect"]), float(classification["min_amplitude"]),
-        1.0 if classification["early_stop"] else 0.0,
-        float(METHODS.index(integration.get("method", "auto"))),
-        float(stiff_threshold(integration.get("stiff_below_G"), dim)),
-    ])
-
-
-def stiff_threshold(value, dim: int) -> float:
-    """``stiff_below_G`` as given, or the dimension's default when None."""
-    return STIFF_BELOW_G[dim] if value is None else float(value)
 
 
 def summary_frame(cases: pd.DataFrame, floats: np.ndarray, ints: np.ndarray) -> pd.DataFrame:
     """Attach the kernel's summary arrays to the case table as typed columns."""
-    from .kernels.batch import FLOAT_FIELDS, INT_FIELDS
+    from .kernels.analysis.online import FLOAT_FIELDS, INT_FIELDS
 
     out = {col: cases[col].to_numpy() for col in cases.columns}
     out["status"] = np.asarray(STATUS_LABELS, dtype=object)[ints[:, INT_FIELDS.index("status")]]

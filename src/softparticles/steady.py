@@ -200,8 +200,9 @@ def _log_axes(x: np.ndarray, dim: int) -> np.ndarray:
 def _fields(x: np.ndarray, G: float, l0: np.ndarray, dim: int):
     """Principal-frame fields of the candidate steady state ``x``.
 
-    Returns the semi-axes, the frame Q (columns = axes' directions), ``tau`` (4.9)/(4.10), the
-    principal-frame ``D0``, ``D^p`` (3.19) and ``W^p`` (3.16), (3.20), as dim x dim arrays.
+    Returns the semi-axes, the frame Q (columns = axes' directions), the elastic stress of
+    ``tau`` (4.9)/(4.10), the principal-frame ``D0``, ``D^p`` (3.19) and ``W^p`` (3.16), (3.20),
+    as dim x dim arrays.
     """
     log_axes = _log_axes(x, dim)
     axes = np.exp(log_axes)
@@ -210,15 +211,28 @@ def _fields(x: np.ndarray, G: float, l0: np.ndarray, dim: int):
     d0 = 0.5 * (lp + lp.T)
     w0 = 0.5 * (lp - lp.T)
     tau = np.diag(np.expm1(2.0 * log_axes) / G)  # (4.9), (4.10): G tau_ii = a_i^2 - 1
+    tau_e = _elastic_stress(G, l0, tau, dim)
     big_p, big_r = shape_tensors(axes)
     n = dim * dim
     lhs = np.eye(n) - 2.0 * big_p.reshape(n, n)
-    rhs = d0 - np.einsum("ijkl,kl->ij", big_p, tau)
+    rhs = d0 - np.einsum("ijkl,kl->ij", big_p, tau_e)
     d = np.linalg.solve(lhs, rhs.reshape(n)).reshape(dim, dim)
     d = 0.5 * (d + d.T)
-    xi = tau - 2.0 * d
+    xi = tau_e - 2.0 * d
     w = w0 - np.einsum("ijkl,kl->ij", big_r, xi)
-    return axes, q, tau, d0, d, w
+    return axes, q, tau_e, d0, d, w
+
+
+def _elastic_stress(G, l0, tau, dim, material=0):
+    """The material's elastic stress of the state's ``tau = (B - I)/G`` (``kernels.model``)."""
+    from .kernels.model.materials import MATERIALS
+    from .kernels.model.params import pack_params
+
+    full = np.zeros((3, 3))
+    full[:dim, :dim] = tau
+    out = np.empty((3, 3))
+    MATERIALS[material].stress_3d(pack_params(G, l0), full, out)
+    return out[:dim, :dim]
 
 
 def _residual(x: np.ndarray, G: float, l0: np.ndarray, dim: int) -> np.ndarray:

@@ -28,7 +28,7 @@ def shape_tensors(axes, method="closed_form", orientation=None):
     P, R : ndarray, shape (d, d, d, d)
         ``D^p = D0 - P Xi`` and ``W^p = W0 - R Xi`` (eq. 3.16) with ``(P X)_ij = P_ijkl X_kl``.
     """
-    from .kernels.shape_tensors import (
+    from .kernels.math.shape_tensors import (
         PAIR_I,
         PAIR_J,
         shape_coefficients_2d,

@@ -43,7 +43,7 @@ forward-difference Jacobian, 5 for stages 2-6 (stage 1 uses ``f0``, passed in) a
 derivative at the new point. After a rejected step the Jacobian at the same ``y0`` can be reused
 with :func:`rodas4_step_with_jacobian` (6 evaluations).
 
-All work arrays are passed in (:func:`new_rosenbrock_workspace`): a step allocates nothing,
+All work arrays are passed in (:func:`new_workspace`): a step allocates nothing,
 and the stage array is indexed elementwise (no row views: they cost reference counting when the
 kernels were compiled with it).
 
@@ -64,11 +64,12 @@ import math
 
 import numpy as np
 
-from .._jit import jit
-from .dopri5 import (
-    _EPS,
-    STATUS_NON_FINITE,
-    STATUS_STEP_UNDERFLOW,
+from ..._jit import jit
+from ...codes import STATUS_NON_FINITE, STATUS_STEP_UNDERFLOW
+from ..math.linalg import EPS, lu_factor_small, lu_solve_small
+from ..model.rhs import rhs
+from ..model.variant import model_dimension
+from .control import (
     STEP_ACCEPTED,
     STEP_REJECTED,
     all_finite,
@@ -76,9 +77,19 @@ from .dopri5 import (
     error_norm,
     step_underflows,
 )
-from .model import rhs
 
-_SQRT_EPS = math.sqrt(_EPS)
+ORDER = 4
+INITIAL_STEP_ORDER = 5  # the explicit steppers' heuristic, as it has always been used here
+DENSE_ORDER = 3
+RHS_PER_DENSE = 0
+
+
+def rhs_per_step(n: int) -> int:
+    """Right-hand sides of an accepted step without a rejection before it (see "Cost")."""
+    return n + 6
+
+
+_SQRT_EPS = math.sqrt(EPS)
 
 N_STAGES = 6
 
@@ -100,6 +111,23 @@ C61, C62, C63, C64, C65 = (
     8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136,
     -6.058818238834054,
 )
+# The same as tables: row i of A holds the a_ij of the state of stage i + 1, row i of C its c_ij
+# (stage 6's state is stage 5's plus k_5: a_6j = a_5j, a_65 = 1).
+A = np.array([
+    [0.0, 0.0, 0.0, 0.0],
+    [A21, 0.0, 0.0, 0.0],
+    [A31, A32, 0.0, 0.0],
+    [A41, A42, A43, 0.0],
+    [A51, A52, A53, A54],
+])
+C = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0],
+    [C21, 0.0, 0.0, 0.0, 0.0],
+    [C31, C32, 0.0, 0.0, 0.0],
+    [C41, C42, C43, 0.0, 0.0],
+    [C51, C52, C53, C54, 0.0],
+    [C61, C62, C63, C64, C65],
+])
 # Dense output (rodas.f D21..D25, D31..D35).
 D21, D22, D23, D24, D25 = (
     10.12623508344586, -7.487995877610167, -34.80091861555747, -7.992771707568823,
@@ -115,20 +143,22 @@ SAFETY = 0.9
 FAC_MIN = 0.2
 FAC_MAX = 6.0
 ERR_ACC_FLOOR = 1e-2  # rodas.f: ERRACC = MAX(1.0D-2, ERR)
-# LU: a pivot below this multiple of eps * max|entry| counts as zero.
-SINGULAR_PIVOT_REL = 64.0
 
 
 @jit(allocates=True)
-def new_rosenbrock_workspace(n):
-    """Scratch arrays for :func:`rodas4_step` on an n-dimensional state.
+def new_workspace(n):
+    """The stepper's workspace for an n-dimensional state.
 
     Returns
     -------
     tuple
-        ``(jac, lu, pivots, k, y_stage, f_stage, work)``: ``jac``, ``lu`` float64[n, n];
-        ``pivots`` int64[n]; ``k`` float64[6, n] (stage increments); ``y_stage``, ``f_stage``,
-        ``work`` float64[n]. After a step, ``jac`` holds the Jacobian at the step's start.
+        ``(jac, lu, pivots, k, y_stage, f_stage, work, control)``: ``jac``, ``lu``
+        float64[n, n]; ``pivots`` int64[n]; ``k`` float64[6, n] (stage increments);
+        ``y_stage``, ``f_stage``, ``work`` float64[n]; ``control`` float64[5], the controller's
+        ``(h_acc, err_acc, rejected_last)`` for :func:`rodas_next_step` (``h_acc`` = 0: no
+        accepted step yet), then ``non_finite_last`` and ``jacobian_current`` (1 while ``jac``
+        holds the Jacobian at the current state, i.e. after a rejection). After a step, ``jac``
+        holds the Jacobian at the step's start.
     """
     return (
         np.zeros((n, n)),
@@ -138,11 +168,12 @@ def new_rosenbrock_workspace(n):
         np.zeros(n),
         np.zeros(n),
         np.zeros(n),
+        np.zeros(5),
     )
 
 
 @jit(inline="always")
-def jacobian_fd(dim, l0, two_over_g, pr_method, ws, y, f0, jac, y_tmp, f_tmp):
+def jacobian_fd(model, params, ws, t, y, f0, jac, y_tmp, f_tmp):
     """Forward-difference Jacobian ``jac[i, j] = d f_i / d y_j`` at y.
 
     Column j perturbs ``y_j`` by ``delta_j = sqrt(eps) * max(|y_j|, 1)``. Forward differences
@@ -161,10 +192,12 @@ def jacobian_fd(dim, l0, two_over_g, pr_method, ws, y, f0, jac, y_tmp, f_tmp):
 
     Parameters
     ----------
-    dim, l0, two_over_g, pr_method, ws
-        Model arguments, see :func:`softparticles.kernels.model.rhs`.
+    model, params, ws
+        Model variant, parameters and workspace (:func:`..model.rhs.rhs`).
+    t : float
+        Time (the Jacobian is taken in y at fixed t).
     y, f0 : float64[n]
-        State and ``f(y)``.
+        State and ``f(t, y)``.
     jac : float64[n, n]
         Output.
     y_tmp, f_tmp : float64[n]
@@ -176,13 +209,14 @@ def jacobian_fd(dim, l0, two_over_g, pr_method, ws, y, f0, jac, y_tmp, f_tmp):
         Right-hand-side evaluations used (n).
     """
     n = y.shape[0]
+    dim = model_dimension(model)
     for i in range(n):
         y_tmp[i] = y[i]
     for j in range(n):
         y_j = y[j]
         y_tmp[j] = y_j + _SQRT_EPS * max(abs(y_j), 1.0)
         delta = y_tmp[j] - y_j
-        rhs(dim, y_tmp, f_tmp, l0, two_over_g, pr_method, ws)
+        rhs(model, t, y_tmp, f_tmp, params, ws)
         inv_delta = 1.0 / delta
         for i in range(n):
             jac[i, j] = (f_tmp[i] - f0[i]) * inv_delta
@@ -202,94 +236,22 @@ def jacobian_fd(dim, l0, two_over_g, pr_method, ws, y, f0, jac, y_tmp, f_tmp):
     return n
 
 
-@jit
-def lu_factor_small(a, pivots):
-    """In-place LU factorisation with partial pivoting, ``P a = L U`` (Doolittle).
-
-    Parameters
-    ----------
-    a : float64[n, n]
-        Matrix; overwritten by ``L`` (strictly below the diagonal, unit diagonal implied) and
-        ``U`` (above it, with the reciprocals of its diagonal on the diagonal: six solves per
-        factorisation make multiplications pay). Meant for small n (<= 12): no blocking.
-    pivots : int64[n]
-        Output: row ``k`` was swapped with row ``pivots[k] >= k`` at elimination step k.
-
-    Returns
-    -------
-    int
-        0 on success; ``k + 1`` if the pivot of column k is non-finite or numerically zero
-        (``|pivot| <= 64 eps max|a_ij|``), in which case ``a`` is partly factored and must not
-        be used.
-    """
-    n = a.shape[0]
-    scale = 0.0
+@jit(inline="always")
+def _solve_stage(row, inv_h, lu, pivots, f_stage, k, work):
+    """``k[row] = E^-1 (f_stage + sum_j (c_row,j / h) k_j)`` from the factors of E (in ``work``)."""
+    n = work.shape[0]
     for i in range(n):
-        for j in range(n):
-            scale = max(scale, abs(a[i, j]))
-    tiny = SINGULAR_PIVOT_REL * _EPS * scale
-    for k in range(n):
-        p = k
-        big = abs(a[k, k])
-        for i in range(k + 1, n):
-            v = abs(a[i, k])
-            if v > big:
-                big = v
-                p = i
-        pivots[k] = p
-        # `not big > tiny` also catches NaN (and the zero matrix, where tiny = 0).
-        if not big > tiny or not math.isfinite(big):
-            return k + 1
-        if p != k:
-            for j in range(n):
-                tmp = a[k, j]
-                a[k, j] = a[p, j]
-                a[p, j] = tmp
-        inv_pivot = 1.0 / a[k, k]
-        for i in range(k + 1, n):
-            m = a[i, k] * inv_pivot
-            a[i, k] = m
-            if m != 0.0:
-                for j in range(k + 1, n):
-                    a[i, j] -= m * a[k, j]
-        a[k, k] = inv_pivot  # stored inverted: the solves then multiply instead of divide
-    return 0
-
-
-@jit
-def lu_solve_small(lu, pivots, b):
-    """Solve ``a x = b`` in place (b becomes x) from :func:`lu_factor_small`'s output.
-
-    Parameters
-    ----------
-    lu : float64[n, n]
-        Factors from :func:`lu_factor_small` (which must have returned 0).
-    pivots : int64[n]
-        Row interchanges from :func:`lu_factor_small`.
-    b : float64[n]
-        Right-hand side on entry, solution on return.
-    """
-    n = lu.shape[0]
-    for k in range(n):
-        p = pivots[k]
-        if p != k:
-            tmp = b[k]
-            b[k] = b[p]
-            b[p] = tmp
-    for i in range(1, n):  # L y = P b, unit diagonal
-        acc = b[i]
-        for j in range(i):
-            acc -= lu[i, j] * b[j]
-        b[i] = acc
-    for i in range(n - 1, -1, -1):  # U x = y
-        acc = b[i]
-        for j in range(i + 1, n):
-            acc -= lu[i, j] * b[j]
-        b[i] = acc * lu[i, i]
+        acc = C[row, 0] * k[0, i]
+        for j in range(1, row):
+            acc += C[row, j] * k[j, i]
+        work[i] = f_stage[i] + inv_h * acc
+    lu_solve_small(lu, pivots, work)
+    for i in range(n):
+        k[row, i] = work[i]
 
 
 @jit(inline="always")
-def rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol, atol, rws,
+def rodas4_step_with_jacobian(model, params, ws, t, y, f0, h, rtol, atol, rws,
                               y_new, f_new, dense):
     """One RODAS4 step using the Jacobian already stored in ``rws[0]``.
 
@@ -304,7 +266,8 @@ def rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol
     n_rhs : int
         Right-hand-side evaluations done.
     """
-    jac, lu, pivots, k, y_stage, f_stage, work = rws
+    jac, lu, pivots, k, y_stage, f_stage, work = (rws[0], rws[1], rws[2], rws[3], rws[4], rws[5],
+                                                  rws[6])
     n = y.shape[0]
     inv_gamma_h = 1.0 / (GAMMA * h)
     for i in range(n):
@@ -322,59 +285,22 @@ def rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol
     for i in range(n):
         k[0, i] = work[i]
 
-    # Stage 2.
-    for i in range(n):
-        y_stage[i] = y[i] + A21 * k[0, i]
-    rhs(dim, y_stage, f_stage, l0, two_over_g, pr_method, ws)
-    for i in range(n):
-        work[i] = f_stage[i] + inv_h * (C21 * k[0, i])
-    lu_solve_small(lu, pivots, work)
-    for i in range(n):
-        k[1, i] = work[i]
-
-    # Stage 3.
-    for i in range(n):
-        y_stage[i] = y[i] + A31 * k[0, i] + A32 * k[1, i]
-    rhs(dim, y_stage, f_stage, l0, two_over_g, pr_method, ws)
-    for i in range(n):
-        work[i] = f_stage[i] + inv_h * (C31 * k[0, i] + C32 * k[1, i])
-    lu_solve_small(lu, pivots, work)
-    for i in range(n):
-        k[2, i] = work[i]
-
-    # Stage 4.
-    for i in range(n):
-        y_stage[i] = y[i] + A41 * k[0, i] + A42 * k[1, i] + A43 * k[2, i]
-    rhs(dim, y_stage, f_stage, l0, two_over_g, pr_method, ws)
-    for i in range(n):
-        work[i] = f_stage[i] + inv_h * (C41 * k[0, i] + C42 * k[1, i] + C43 * k[2, i])
-    lu_solve_small(lu, pivots, work)
-    for i in range(n):
-        k[3, i] = work[i]
-
-    # Stage 5.
-    for i in range(n):
-        y_stage[i] = y[i] + A51 * k[0, i] + A52 * k[1, i] + A53 * k[2, i] + A54 * k[3, i]
-    rhs(dim, y_stage, f_stage, l0, two_over_g, pr_method, ws)
-    for i in range(n):
-        work[i] = f_stage[i] + inv_h * (
-            C51 * k[0, i] + C52 * k[1, i] + C53 * k[2, i] + C54 * k[3, i]
-        )
-    lu_solve_small(lu, pivots, work)
-    for i in range(n):
-        k[4, i] = work[i]
+    # Stages 2-5: E k_i = f(y0 + sum_j a_ij k_j) + sum_j (c_ij / h) k_j.
+    for row in range(1, 5):
+        for i in range(n):
+            acc = y[i]
+            for j in range(row):
+                acc += A[row, j] * k[j, i]
+            y_stage[i] = acc
+        rhs(model, t, y_stage, f_stage, params, ws)
+        _solve_stage(row, inv_h, lu, pivots, f_stage, k, work)
 
     # Stage 6 at the embedded (third-order) solution y_stage + k5.
     for i in range(n):
         y_stage[i] += k[4, i]
-    rhs(dim, y_stage, f_stage, l0, two_over_g, pr_method, ws)
+    rhs(model, t, y_stage, f_stage, params, ws)
+    _solve_stage(5, inv_h, lu, pivots, f_stage, k, work)
     for i in range(n):
-        work[i] = f_stage[i] + inv_h * (
-            C61 * k[0, i] + C62 * k[1, i] + C63 * k[2, i] + C64 * k[3, i] + C65 * k[4, i]
-        )
-    lu_solve_small(lu, pivots, work)
-    for i in range(n):
-        k[5, i] = work[i]
         y_new[i] = y_stage[i] + work[i]
 
     # work = k6 = y_new - embedded solution: the error estimate.
@@ -389,7 +315,7 @@ def rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol
         for m in range(3, dense.shape[0]):
             dense[m, i] = 0.0
 
-    rhs(dim, y_new, f_new, l0, two_over_g, pr_method, ws)
+    rhs(model, t + h, y_new, f_new, params, ws)
     # A finite y_new with a huge scale can still give a finite err: check the state itself.
     if not math.isfinite(err) or not all_finite(y_new) or not all_finite(f_new):
         err = math.inf
@@ -397,14 +323,18 @@ def rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol
 
 
 @jit
-def rodas4_step(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol, atol, rws, y_new, f_new,
+def rodas4_step(model, params, ws, t, y, f0, h, rtol, atol, rws, y_new, f_new,
                 dense):
     """One RODAS4 step of size h from y; returns the scaled error norm and the RHS count.
 
     Parameters
     ----------
-    dim, l0, two_over_g, pr_method, ws
-        Model arguments, passed on to :func:`softparticles.kernels.model.rhs`.
+    model, params, ws
+        Model variant, parameters and workspace (:func:`..model.rhs.rhs`).
+    t : float
+        Time at the start of the step. The stages are taken at t: the flow protocols the
+        stepper serves are autonomous (a time-dependent far field needs RODAS4's stage times
+        and its df/dt term, not implemented).
     y : float64[n]
         State at the start of the step (n = 6 in 2-D, 12 in 3-D).
     f0 : float64[n]
@@ -414,7 +344,8 @@ def rodas4_step(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol, atol, rws, y
     rtol, atol : float
         Tolerances of the error norm ``atol + rtol * max(|y|, |y_new|)`` (as DOPRI5's).
     rws : tuple
-        From :func:`new_rosenbrock_workspace` (n); on return ``rws[0]`` holds ``f'(y)``.
+        The first seven arrays of :func:`new_workspace` (n); on return ``rws[0]`` holds
+        ``f'(y)``.
     y_new, f_new : float64[n]
         Output: the fourth-order solution and ``f(y_new)``.
     dense : float64[N_DENSE, n]
@@ -432,21 +363,10 @@ def rodas4_step(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol, atol, rws, y
     jac = rws[0]
     y_tmp = rws[4]
     f_tmp = rws[5]
-    n_jac = jacobian_fd(dim, l0, two_over_g, pr_method, ws, y, f0, jac, y_tmp, f_tmp)
-    err, n_stage = rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol,
+    n_jac = jacobian_fd(model, params, ws, t, y, f0, jac, y_tmp, f_tmp)
+    err, n_stage = rodas4_step_with_jacobian(model, params, ws, t, y, f0, h, rtol,
                                              atol, rws, y_new, f_new, dense)
     return err, n_jac + n_stage
-
-
-@jit(allocates=True)
-def new_rodas_controller():
-    """Fresh controller state, float64[5].
-
-    ``(h_acc, err_acc, rejected_last)`` for :func:`rodas_next_step` (``h_acc`` = 0: no accepted
-    step yet), then for :func:`attempt_rodas_step` ``non_finite_last`` and ``jacobian_current``
-    (1 while ``rws[0]`` holds the Jacobian at the current state, i.e. after a rejection).
-    """
-    return np.zeros(5)
 
 
 @jit
@@ -467,7 +387,7 @@ def rodas_next_step(h, err, control):
     err : float
         Its error norm (:func:`rodas4_step`).
     control : float64[3]
-        ``(h_acc, err_acc, rejected_last)`` from :func:`new_rodas_controller`, updated: the
+        ``(h_acc, err_acc, rejected_last)`` of :func:`new_workspace`'s ``control``, updated: the
         last accepted step and its error (floored at 1e-2), and whether the last attempt was
         rejected.
 
@@ -496,61 +416,45 @@ def rodas_next_step(h, err, control):
 
 
 @jit(inline="always")
-def attempt_rodas_step(dim, l0, two_over_g, pr_method, ws, y, f0, rws, y_new, f_new, dense, t,
-                       t_end, h, h_max, h_fixed, rtol, atol, control, counts):
+def attempt(model, params, ws, sws, t, y, f, y_new, f_new, dense, t_end, h, h_max, h_fixed,
+            rtol, atol, counts):
     """Try one RODAS4 step of proposed size h from (t, y), with step-size control.
 
-    The counterpart of :func:`.dopri5.attempt_step` (same return values and ``counts``): after
-    a rejection the retry from the same state reuses the Jacobian (6 instead of n + 6 RHS
-    evaluations).
-
-    Parameters
-    ----------
-    dim, l0, two_over_g, pr_method, ws
-        Model arguments.
-    y, f0 : float64[n]
-        State and ``f(y)``.
-    rws : tuple
-        :func:`new_rosenbrock_workspace`.
-    y_new, f_new : float64[n], dense : float64[N_DENSE, n]
-        Outputs of :func:`rodas4_step`.
-    t, t_end, h, h_max, h_fixed, rtol, atol
-        As in :func:`.dopri5.attempt_step`.
-    control : float64[5]
-        :func:`new_rodas_controller`, updated.
-    counts : int64[3]
-        ``(accepted, rejected, RHS evaluations)``, updated.
-
-    Returns
-    -------
-    code : int
-        ``STEP_ACCEPTED``, ``STEP_REJECTED``, or a failure ``STATUS_*``.
-    h_used, h_next : float
-    last : bool
+    Arguments and results as :func:`.dopri5.attempt`. After a rejection the retry from the
+    same state reuses the Jacobian (6 instead of n + 6 RHS evaluations).
     """
+    control = sws[7]
     h, last = clip_step(t, t_end, h, h_max)
     if step_underflows(t, h):
         return (STATUS_NON_FINITE if control[3] != 0.0 else STATUS_STEP_UNDERFLOW), h, h, last
     if control[4] == 0.0:
-        counts[2] += jacobian_fd(dim, l0, two_over_g, pr_method, ws, y, f0, rws[0], rws[4],
-                                 rws[5])
-    err, n_rhs = rodas4_step_with_jacobian(dim, l0, two_over_g, pr_method, ws, y, f0, h, rtol,
-                                           atol, rws, y_new, f_new, dense)
+        counts[2] += jacobian_fd(model, params, ws, t, y, f, sws[0], sws[4], sws[5])
+    err, n_rhs = rodas4_step_with_jacobian(model, params, ws, t, y, f, h, rtol, atol, sws, y_new,
+                                           f_new, dense)
     counts[2] += n_rhs
     finite = all_finite(y_new)
     if h_fixed > 0.0:
         control[4] = 0.0
-        if not finite:
+        if not finite or n_rhs == 0:  # n_rhs = 0: a singular matrix left y_new unset
             return STATUS_NON_FINITE, h, h, last
         counts[0] += 1
         return STEP_ACCEPTED, h, h_fixed, last
     h_next = rodas_next_step(h, err, control)
     if not err <= 1.0:
         counts[1] += 1
-        control[3] = 0.0 if finite else 1.0
+        # No evaluations after the Jacobian: I/(gamma h) - J was singular or non-finite (the
+        # Jacobian of a non-finite state). If the step collapses after that, that is the cause;
+        # an overflowing error norm alone is merely a rejection.
+        control[3] = 0.0 if finite and n_rhs > 0 else 1.0
         control[4] = 1.0  # same y next attempt: keep the Jacobian
         return STEP_REJECTED, h, h_next, last
     counts[0] += 1
     control[3] = 0.0
     control[4] = 0.0
     return STEP_ACCEPTED, h, h_next, last
+
+
+@jit(inline="always")
+def extend_dense(model, params, ws, sws, t, y, y_new, h, dense, counts):
+    """Nothing to do: every accepted step already fills its third-order extension."""
+    return False

@@ -1,4 +1,4 @@
-"""Explicit adaptive Dormand-Prince 8(5,3) stepper (``DOP853``), inlined with the particle RHS.
+"""Explicit adaptive Dormand-Prince 8(5,3) stepper (``DOP853``).
 
 Coefficients, the combined 5th/3rd-order error estimate, the step-size controller and the
 seventh-order continuous extension are those of Hairer's ``dop853.f`` (Hairer, Norsett & Wanner,
@@ -12,7 +12,8 @@ Dense output comes in two grades, both in the stepper-neutral form of :mod:`.den
 * :func:`dop853_dense` upgrades it to the seventh-order extension, at three more right-hand
   sides, for the steps that hold an event or an output time.
 
-All work arrays are passed in: a step allocates nothing.
+The stepper interface is that of :mod:`.dopri5` (:mod:`.registry`). All work arrays are passed
+in: a step allocates nothing.
 """
 
 from __future__ import annotations
@@ -21,10 +22,10 @@ import math
 
 import numpy as np
 
-from .._jit import jit
-from .dopri5 import (
-    STATUS_NON_FINITE,
-    STATUS_STEP_UNDERFLOW,
+from ..._jit import jit
+from ...codes import STATUS_NON_FINITE, STATUS_STEP_UNDERFLOW
+from ..model.rhs import rhs
+from .control import (
     STEP_ACCEPTED,
     STEP_REJECTED,
     all_finite,
@@ -34,12 +35,21 @@ from .dopri5 import (
     step_underflows,
     store_row,
 )
-from .model import rhs
+
+ORDER = 8
+INITIAL_STEP_ORDER = 8
+RHS_PER_STEP = 12  # first same as last
+
+
+def rhs_per_step(n: int) -> int:
+    """Right-hand sides of an accepted step (any state size: first same as last)."""
+    return RHS_PER_STEP
+
+DENSE_ORDER = 7  # after extend_dense; every accepted step fills a cubic Hermite interpolant
+RHS_PER_DENSE = 3
 
 N_STAGES = 12
 N_STAGES_EXTENDED = 16  # with f(y_new) (row 12) and the three stages of the dense output
-N_RHS_PER_STEP = 12
-N_RHS_DENSE = 3
 
 # --- generated tables (Hairer's dop853.f, as in scipy.integrate._ivp.dop853_coefficients) ---
 C = np.array([
@@ -282,13 +292,15 @@ def _stage_state(y, h, k, row, out):
 
 
 @jit(inline="always")
-def dop853_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, f_stage, rtol, atol):
-    """One DOP853 step of size h from y; returns the scaled error norm.
+def dop853_step(model, params, ws, t, y, h, k, y_new, y_tmp, f_stage, rtol, atol):
+    """One DOP853 step of size h from (t, y); returns the scaled error norm.
 
     Parameters
     ----------
-    dim, l0, two_over_g, pr_method, ws
-        Model arguments, passed on to :func:`softparticles.kernels.model.rhs`.
+    model, params, ws
+        Model variant, parameters and workspace, passed on to :func:`..model.rhs.rhs`.
+    t : float
+        Time at the start of the step.
     y : float64[n]
         State at the start of the step.
     h : float
@@ -299,23 +311,22 @@ def dop853_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, f_sta
     y_new, y_tmp : float64[n]
         Output state and scratch.
     f_stage : float64[n]
-        Each stage's derivative is evaluated here, then copied into its row of ``k`` (chosen
-        when the kernels were reference counted and a row view cost an incref/decref pair per
-        stage; not re-measured since). On return: f(y_new).
+        Each stage's derivative is evaluated here, then copied into its row of ``k``. On
+        return: f(y_new).
     rtol, atol : float
     """
     for s in range(1, N_STAGES):
         _stage_state(y, h, k, s, y_tmp)
-        rhs(dim, y_tmp, f_stage, l0, two_over_g, pr_method, ws)
+        rhs(model, t + C[s] * h, y_tmp, f_stage, params, ws)
         store_row(f_stage, k, s)
     _stage_state(y, h, k, N_STAGES, y_new)  # row 12 of A holds the 8th-order weights B
-    rhs(dim, y_new, f_stage, l0, two_over_g, pr_method, ws)
+    rhs(model, t + h, y_new, f_stage, params, ws)
     store_row(f_stage, k, N_STAGES)
     return dop853_error_norm(y, y_new, k, h, rtol, atol)
 
 
 @jit
-def dop853_dense(dim, l0, two_over_g, pr_method, ws, y, y_new, h, k, y_tmp, f_stage, dense):
+def dop853_dense(model, params, ws, t, y, y_new, h, k, y_tmp, f_stage, dense):
     """Seventh-order continuous extension of an accepted step into ``dense`` (:mod:`.dense`).
 
     Evaluates the three extra stages (rows 13-15 of ``k``; three right-hand sides, which leave
@@ -324,7 +335,7 @@ def dop853_dense(dim, l0, two_over_g, pr_method, ws, y, y_new, h, k, y_tmp, f_st
     """
     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
         _stage_state(y, h, k, s, y_tmp)
-        rhs(dim, y_tmp, f_stage, l0, two_over_g, pr_method, ws)
+        rhs(model, t + C[s] * h, y_tmp, f_stage, params, ws)
         store_row(f_stage, k, s)
     n = y.shape[0]
     for i in range(n):
@@ -370,34 +381,33 @@ def hermite_dense(h, y, y_new, k, dense):
             dense[m, i] = 0.0
 
 
-@jit
-def dop853_next_step(h, err, rejected_last):
-    """Size of the next step after an accepted one (err <= 1): Hairer's rule, no PI term."""
-    return next_step_size(h, err, 1.0, rejected_last, EXPONENT, 0.0, SAFETY, FAC_MIN, FAC_MAX)
+@jit(allocates=True)
+def new_workspace(n):
+    """The stepper's workspace for an n-dimensional state: ``(k, y_tmp, f_tmp, control)``.
 
-
-@jit
-def dop853_retry_step(h, err):
-    """Smaller step after a rejected one (err > 1), or after a non-finite stage (err = inf)."""
-    return retry_step_size(h, err, EXPONENT, SAFETY, FAC_MIN)
+    ``k`` float64[16, n] holds the stages (rows 13-15: the dense output's), ``y_tmp`` and
+    ``f_tmp`` float64[n] are scratch, ``control`` float64[3] is
+    ``(unused, rejected_last, non_finite_last)``.
+    """
+    return np.empty((N_STAGES_EXTENDED, n)), np.empty(n), np.empty(n), np.zeros(3)
 
 
 @jit(inline="always")
-def attempt_dop853_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, f_stage, dense,
-                        t, t_end, h, h_max, h_fixed, rtol, atol, control, counts):
+def attempt(model, params, ws, sws, t, y, f, y_new, f_new, dense, t_end, h, h_max, h_fixed,
+            rtol, atol, counts):
     """Try one DOP853 step of proposed size h from (t, y), with step-size control.
 
-    The arguments and results are those of :func:`.dopri5.attempt_step` (``k`` is float64[16, n]
-    here), except that an accepted step leaves the cubic Hermite interpolant of its ends in
-    ``dense``; call :func:`dop853_dense` to upgrade it where accuracy inside the step matters.
-    ``control`` is float64[3] ``(unused, rejected_last, non_finite_last)``.
+    Arguments and results as :func:`.dopri5.attempt`, except that an accepted step leaves the
+    cubic Hermite interpolant of its ends in ``dense``: call :func:`extend_dense` to upgrade it
+    where accuracy inside the step matters. The controller is Hairer's (no PI term).
     """
+    k, y_tmp, _, control = sws
     h, last = clip_step(t, t_end, h, h_max)
     if step_underflows(t, h):
         return (STATUS_NON_FINITE if control[2] != 0.0 else STATUS_STEP_UNDERFLOW), h, h, last
-    err = dop853_step(dim, l0, two_over_g, pr_method, ws, y, h, k, y_new, y_tmp, f_stage, rtol,
-                      atol)
-    counts[2] += N_RHS_PER_STEP
+    store_row(f, k, 0)
+    err = dop853_step(model, params, ws, t, y, h, k, y_new, y_tmp, f_new, rtol, atol)
+    counts[2] += RHS_PER_STEP
     finite = all_finite(y_new)
     if h_fixed > 0.0:
         if not finite:
@@ -409,10 +419,23 @@ def attempt_dop853_step(dim, l0, two_over_g, pr_method, ws, y, k, y_new, y_tmp, 
         counts[1] += 1
         control[1] = 1.0
         control[2] = 0.0 if finite else 1.0
-        return STEP_REJECTED, h, dop853_retry_step(h, err), last
+        return STEP_REJECTED, h, retry_step_size(h, err, EXPONENT, SAFETY, FAC_MIN), last
     counts[0] += 1
-    h_next = dop853_next_step(h, err, control[1] != 0.0)
+    h_next = next_step_size(h, err, 1.0, control[1] != 0.0, EXPONENT, 0.0, SAFETY, FAC_MIN,
+                            FAC_MAX)
     control[1] = 0.0
     control[2] = 0.0
     hermite_dense(h, y, y_new, k, dense)
     return STEP_ACCEPTED, h, h_next, last
+
+
+@jit(inline="always")
+def extend_dense(model, params, ws, sws, t, y, y_new, h, dense, counts):
+    """Upgrade an accepted step's dense output to the seventh-order extension (three RHS).
+
+    Returns True. ``ws`` is left holding the last extra stage's decomposition.
+    """
+    k, y_tmp, f_tmp, _ = sws
+    dop853_dense(model, params, ws, t, y, y_new, h, k, y_tmp, f_tmp, dense)
+    counts[2] += RHS_PER_DENSE
+    return True

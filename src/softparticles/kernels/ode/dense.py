@@ -12,7 +12,7 @@ Rosenbrock stepper from its own interpolant.
 
 from __future__ import annotations
 
-from .._jit import jit
+from ..._jit import jit
 
 # Coefficients of s, ..., s^7: DOP853's extension has degree 7, DOPRI5's 4, RODAS4's 3 (their
 # higher rows are zero).

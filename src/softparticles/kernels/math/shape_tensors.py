@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from .._jit import jit
+from ..._jit import jit
 from .carlson import carlson_rd_cyclic, carlson_rd_dx
 
 FOUR_PI = 4.0 * math.pi

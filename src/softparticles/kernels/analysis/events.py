@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import math
 
-from .._jit import jit
-from .dense import dense_eval, dense_rate
-from .tracking import eig_log_shape, unwrap_angle
+from ..._jit import jit
+from ..model.layout import eig_log_shape
+from ..ode.dense import dense_eval, dense_rate
+from .tracking import unwrap_angle
 
 # Root-finding tolerance on the step fraction s, and iteration cap.
 S_TOL = 1e-10

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from .._jit import jit
+from ..._jit import jit
 
 # Stop duplicating when the relative spread of the arguments is below this; the fifth-degree
 # Taylor series then leaves an error of order SPREAD**6, far below double precision.

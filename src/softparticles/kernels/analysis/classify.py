@@ -6,8 +6,10 @@ The criteria (also in the README, "Classification"), in order of precedence:
 2. ``stretching``: the aspect ratio a_max/a_min exceeded ``max_aspect``, or at ``t_end`` the
    regime is not otherwise settled and ``ln(a_max/a_min)`` still grows faster than
    ``STRETCH_RATE`` over the final window.
-3. ``steady``: the scaled residual ``max |dy/dt| / (1 + |y|)`` stayed below ``steady_tol`` for
-   ``steady_hold`` time units.
+3. ``steady``: theta, b/a and c/a each stayed within a range of ``steady_tol`` (relative, i.e.
+   ``steady_tol (1 + |value|)``) for ``steady_hold`` time units (a range test rather than one
+   on the time derivative: at small G an explicit stepper jitters at its stability limit, and
+   the derivative never becomes small).
 4. ``tumbling``: after the transient, at least ``MIN_HALF_TURNS`` successive half-turns in the
    same direction (theta crossing -pi/2 + j pi).
 5. ``trembling``: after the transient, at least ``MIN_OSCILLATIONS`` maxima of theta, with no
@@ -22,14 +24,15 @@ trembling) after the transient.
 
 from __future__ import annotations
 
-from .._jit import jit
-
-REGIME_STEADY = 0
-REGIME_TREMBLING = 1
-REGIME_TUMBLING = 2
-REGIME_STRETCHING = 3
-REGIME_UNDETERMINED = 4
-REGIME_FAILED = 5
+from ..._jit import jit
+from ...codes import (
+    REGIME_FAILED,
+    REGIME_STEADY,
+    REGIME_STRETCHING,
+    REGIME_TREMBLING,
+    REGIME_TUMBLING,
+    REGIME_UNDETERMINED,
+)
 
 MIN_HALF_TURNS = 3
 MIN_OSCILLATIONS = 3
@@ -40,7 +43,7 @@ STRETCH_RATE = 1e-2
 @jit
 def classify(status_ok, stretched, steady_held, n_half_turns, n_oscillations, amplitude,
              amp_ratio, log_aspect_rate, min_amplitude):
-    """Regime code (``REGIME_*``) from the trajectory's features; see the module docstring."""
+    """Regime code (``codes.REGIME_*``) from the trajectory's features; see the module docstring."""
     if not status_ok:
         return REGIME_FAILED
     if stretched:

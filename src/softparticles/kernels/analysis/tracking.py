@@ -23,10 +23,9 @@ import math
 
 import numpy as np
 
-from .._jit import jit
-from .dense import dense_eval
-from .linalg import eigh3_fast
-from .model import principal_frame_2d, unpack_sym3
+from ..._jit import jit
+from ..model.layout import eig_log_shape
+from ..ode.dense import dense_eval
 
 # Two axes whose log squared lengths differ by less than this are treated as equal: the
 # eigenvectors of such a pair are not determined (relative axis difference ~5e-10).
@@ -87,6 +86,92 @@ def _sign_by_convention(e_new, label):
 
 
 @jit
+def _best_permutation(n, e_prev, q):
+    """Index into ``_PERMS3`` (or of the 2-D pair) of the eigenvectors' best match to e_prev."""
+    best = -1.0
+    best_p = 0
+    n_perm = 6 if n == 3 else 2
+    for ip in range(n_perm):
+        if n == 3:
+            perm = _PERMS3[ip]
+        else:
+            perm = (0, 1, 2) if ip == 0 else (1, 0, 2)
+        score = 0.0
+        for lab in range(n):
+            score += abs(_dot_cols(e_prev, lab, q, perm[lab]))
+        if score > best:
+            best = score
+            best_p = ip
+    return best_p
+
+
+@jit
+def _round_particle_rule(u01, u02, u12, e_new, mu_new):
+    """Inside an unresolved group: c is the axis closest to x3, then a the longer."""
+    if u02 and u12:
+        c_lab = 2
+        for lab in range(2):
+            if abs(e_new[2, lab]) > abs(e_new[2, c_lab]):
+                c_lab = lab
+        _swap(e_new, mu_new, c_lab, 2)
+    elif u02 or u12:
+        other = 0 if u02 else 1
+        if abs(e_new[2, other]) > abs(e_new[2, 2]):
+            _swap(e_new, mu_new, other, 2)
+    if u01 and mu_new[1] > mu_new[0]:
+        _swap(e_new, mu_new, 0, 1)
+
+
+@jit
+def _choose_signs(n, unresolved0, unresolved1, unresolved2, e_prev, e_new):
+    """Signs: continuity for resolved labels, convention for unresolved ones; a proper frame."""
+    for lab in range(n):
+        unresolved = unresolved0 if lab == 0 else (unresolved1 if lab == 1 else unresolved2)
+        if unresolved:
+            _sign_by_convention(e_new, lab)
+        elif _dot_cols(e_new, lab, e_prev, lab) < 0.0:
+            for r in range(3):
+                e_new[r, lab] = -e_new[r, lab]
+    if n == 2:
+        for r in range(3):
+            e_new[r, 2] = 1.0 if r == 2 else 0.0
+        e_new[2, 0] = 0.0
+        e_new[2, 1] = 0.0
+        e_new[0, 1] = -e_new[1, 0]
+        e_new[1, 1] = e_new[0, 0]
+    elif _det3(e_new) < 0.0:
+        flip = 1
+        if not unresolved1:
+            flip = 2 if unresolved2 else (0 if unresolved0 else 1)
+        for r in range(3):
+            e_new[r, flip] = -e_new[r, flip]
+
+
+@jit
+def _keep_equal_axes(n, e_prev, mu_new, e_new):
+    """Equal axes carry no direction: keep theirs where they were."""
+    d01 = abs(mu_new[0] - mu_new[1]) < DEGENERATE
+    if n == 3:
+        d02 = abs(mu_new[0] - mu_new[2]) < DEGENERATE
+        d12 = abs(mu_new[1] - mu_new[2]) < DEGENERATE
+        if (d01 and d02) or (d01 and d12) or (d02 and d12):
+            for r in range(3):
+                for c in range(3):
+                    e_new[r, c] = e_prev[r, c]
+            return
+        if d01:
+            _align_pair(e_new, 0, 1, e_prev)
+        elif d02:
+            _align_pair(e_new, 0, 2, e_prev)
+        elif d12:
+            _align_pair(e_new, 1, 2, e_prev)
+    elif d01:
+        for r in range(3):
+            for c in range(3):
+                e_new[r, c] = e_prev[r, c]
+
+
+@jit
 def match_frame(dim, e_prev, mu_prev, established, q, mu, e_new, mu_new):
     """Label the eigen-pairs ``(q, mu)`` continuously from the previous labelled frame.
 
@@ -108,21 +193,7 @@ def match_frame(dim, e_prev, mu_prev, established, q, mu, e_new, mu_new):
         Output labelled frame (a proper rotation) and log squared semi-axes.
     """
     n = dim
-    # Permutation of maximal total overlap.
-    best = -1.0
-    best_p = 0
-    n_perm = 6 if n == 3 else 2
-    for ip in range(n_perm):
-        if n == 3:
-            perm = _PERMS3[ip]
-        else:
-            perm = (0, 1, 2) if ip == 0 else (1, 0, 2)
-        score = 0.0
-        for lab in range(n):
-            score += abs(_dot_cols(e_prev, lab, q, perm[lab]))
-        if score > best:
-            best = score
-            best_p = ip
+    best_p = _best_permutation(n, e_prev, q)
     perm = _PERMS3[best_p] if n == 3 else ((0, 1, 2) if best_p == 0 else (1, 0, 2))
     for lab in range(3):
         src = perm[lab] if lab < n else 2
@@ -138,63 +209,9 @@ def match_frame(dim, e_prev, mu_prev, established, q, mu, e_new, mu_new):
         u01 = True
         u02 = n == 3
         u12 = n == 3
-    unresolved = (u01 or u02, u01 or u12, u02 or u12)
-
-    # Round-particle rule inside an unresolved group: c closest to x3, then a the longer.
-    if u02 and u12:
-        c_lab = 2
-        for lab in range(2):
-            if abs(e_new[2, lab]) > abs(e_new[2, c_lab]):
-                c_lab = lab
-        _swap(e_new, mu_new, c_lab, 2)
-    elif u02 or u12:
-        other = 0 if u02 else 1
-        if abs(e_new[2, other]) > abs(e_new[2, 2]):
-            _swap(e_new, mu_new, other, 2)
-    if u01 and mu_new[1] > mu_new[0]:
-        _swap(e_new, mu_new, 0, 1)
-
-    # Signs: continuity for resolved labels, convention for unresolved ones.
-    for lab in range(n):
-        if unresolved[lab]:
-            _sign_by_convention(e_new, lab)
-        elif _dot_cols(e_new, lab, e_prev, lab) < 0.0:
-            for r in range(3):
-                e_new[r, lab] = -e_new[r, lab]
-    if n == 2:
-        for r in range(3):
-            e_new[r, 2] = 1.0 if r == 2 else 0.0
-        e_new[2, 0] = 0.0
-        e_new[2, 1] = 0.0
-        e_new[0, 1] = -e_new[1, 0]
-        e_new[1, 1] = e_new[0, 0]
-    elif _det3(e_new) < 0.0:
-        flip = 1
-        if not unresolved[1]:
-            flip = 2 if unresolved[2] else (0 if unresolved[0] else 1)
-        for r in range(3):
-            e_new[r, flip] = -e_new[r, flip]
-
-    # Equal axes: keep their directions where they were.
-    d01 = abs(mu_new[0] - mu_new[1]) < DEGENERATE
-    if n == 3:
-        d02 = abs(mu_new[0] - mu_new[2]) < DEGENERATE
-        d12 = abs(mu_new[1] - mu_new[2]) < DEGENERATE
-        if (d01 and d02) or (d01 and d12) or (d02 and d12):
-            for r in range(3):
-                for c in range(3):
-                    e_new[r, c] = e_prev[r, c]
-            return
-        if d01:
-            _align_pair(e_new, 0, 1, e_prev)
-        elif d02:
-            _align_pair(e_new, 0, 2, e_prev)
-        elif d12:
-            _align_pair(e_new, 1, 2, e_prev)
-    elif d01:
-        for r in range(3):
-            for c in range(3):
-                e_new[r, c] = e_prev[r, c]
+    _round_particle_rule(u01, u02, u12, e_new, mu_new)
+    _choose_signs(n, u01 or u02, u01 or u12, u02 or u12, e_prev, e_new)
+    _keep_equal_axes(n, e_prev, mu_new, e_new)
 
 
 @jit
@@ -234,20 +251,6 @@ def frame_angles(e):
     phi = math.asin(max(-1.0, min(1.0, e[2, 0])))
     psi = math.atan2(e[2, 1], e[2, 2])
     return theta, phi, psi
-
-
-@jit
-def eig_log_shape(dim, y, m, q, mu):
-    """Eigen-decomposition of ``Psi = log A`` from a state vector (no RHS evaluation).
-
-    ``q`` gets the axes' directions (columns), ``mu`` the log squared semi-axes; ``m`` is
-    scratch. In 2-D the third axis is x3 with ``mu[2] = 0``.
-    """
-    if dim == 2:
-        principal_frame_2d(y[0], y[1], y[2], q, mu)
-    else:
-        unpack_sym3(y, 0, m)
-        eigh3_fast(m, mu, q)
 
 
 @jit(allocates=True)

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import math
 
-from .._jit import jit
+from ..._jit import jit
 
+#: Machine epsilon of float64.
+EPS = 2.220446049250313e-16
+#: LU: a pivot below this multiple of eps * max|entry| counts as zero.
+SINGULAR_PIVOT_REL = 64.0
 # Jacobi stops when the off-diagonal sum of squares is below this fraction of the total.
 _JACOBI_REL_OFF = 1e-34
 _JACOBI_MAX_SWEEPS = 30
@@ -239,3 +243,89 @@ def eigh3_fast(m, w, v):
     w[0] = l1
     w[1] = l2
     w[2] = l3
+
+
+@jit
+def lu_factor_small(a, pivots):
+    """In-place LU factorisation with partial pivoting, ``P a = L U`` (Doolittle).
+
+    Parameters
+    ----------
+    a : float64[n, n]
+        Matrix; overwritten by ``L`` (strictly below the diagonal, unit diagonal implied) and
+        ``U`` (above it, with the reciprocals of its diagonal on the diagonal: six solves per
+        factorisation make multiplications pay). Meant for small n (<= 12): no blocking.
+    pivots : int64[n]
+        Output: row ``k`` was swapped with row ``pivots[k] >= k`` at elimination step k.
+
+    Returns
+    -------
+    int
+        0 on success; ``k + 1`` if the pivot of column k is non-finite or numerically zero
+        (``|pivot| <= 64 eps max|a_ij|``), in which case ``a`` is partly factored and must not
+        be used.
+    """
+    n = a.shape[0]
+    scale = 0.0
+    for i in range(n):
+        for j in range(n):
+            scale = max(scale, abs(a[i, j]))
+    tiny = SINGULAR_PIVOT_REL * EPS * scale
+    for k in range(n):
+        p = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            v = abs(a[i, k])
+            if v > big:
+                big = v
+                p = i
+        pivots[k] = p
+        # `not big > tiny` also catches NaN (and the zero matrix, where tiny = 0).
+        if not big > tiny or not math.isfinite(big):
+            return k + 1
+        if p != k:
+            for j in range(n):
+                tmp = a[k, j]
+                a[k, j] = a[p, j]
+                a[p, j] = tmp
+        inv_pivot = 1.0 / a[k, k]
+        for i in range(k + 1, n):
+            m = a[i, k] * inv_pivot
+            a[i, k] = m
+            if m != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= m * a[k, j]
+        a[k, k] = inv_pivot  # stored inverted: the solves then multiply instead of divide
+    return 0
+
+
+@jit
+def lu_solve_small(lu, pivots, b):
+    """Solve ``a x = b`` in place (b becomes x) from :func:`lu_factor_small`'s output.
+
+    Parameters
+    ----------
+    lu : float64[n, n]
+        Factors from :func:`lu_factor_small` (which must have returned 0).
+    pivots : int64[n]
+        Row interchanges from :func:`lu_factor_small`.
+    b : float64[n]
+        Right-hand side on entry, solution on return.
+    """
+    n = lu.shape[0]
+    for k in range(n):
+        p = pivots[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(1, n):  # L y = P b, unit diagonal
+        acc = b[i]
+        for j in range(i):
+            acc -= lu[i, j] * b[j]
+        b[i] = acc
+    for i in range(n - 1, -1, -1):  # U x = y
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= lu[i, j] * b[j]
+        b[i] = acc * lu[i, i]

@@ -1,0 +1,1 @@
+"""Observers of the step loop: the studies' online analysis, simulate's sampler, labels, events."""

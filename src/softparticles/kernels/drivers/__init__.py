@@ -1,0 +1,1 @@
+"""What Python calls: the step loop, the batch engine, the trajectory kernel."""

@@ -1,0 +1,141 @@
+"""The one step loop: every integration, ``simulate``'s and the studies', runs through it.
+
+:func:`integrate` is specialised at compile time for a (stepper, observer, model variant)
+triple, all three compile-time constants: the stepper's attempt (:mod:`..ode.registry`), the
+observer's start/step/finish (:mod:`..analysis.observer`) and the model's right-hand side
+(:mod:`..model.rhs`) are each compiled for exactly that choice.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from ..._jit import forwarding, jit, specialise_on_literal
+from ...codes import STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK, model_parts
+from ..analysis.observer import OBSERVERS, RETRY, STOP
+from ..math.linalg import copy_vector
+from ..model.rhs import rhs
+from ..ode.control import STEP_ACCEPTED, STEP_REJECTED, all_finite, initial_step
+from ..ode.registry import attempt, initial_step_order
+
+_OBSERVER_MODULES = tuple(importlib.import_module(f"..analysis.{name}", __package__)
+                          for name in OBSERVERS)
+
+
+def observe_start(observer, model, params, ws, settings, t_end, y, f, obs):
+    """``start`` of ``observer`` for the model variant ``model`` (both compile-time codes)."""
+    dim, _, material, protocol = model_parts(model)
+    _OBSERVER_MODULES[observer].start(dim, material, protocol, params, ws, settings, t_end, y, f,
+                                      obs)
+
+
+def observe_step(observer, model, stepper, params, ws, sws, settings, t, t_new, h, last, y,
+                 y_new, f_new, dense, counts, obs):
+    """``step`` of ``observer``: after an accepted step; returns its action."""
+    dim, _, material, protocol = model_parts(model)
+    return _OBSERVER_MODULES[observer].step(dim, material, protocol, model, stepper, params, ws,
+                                            sws, settings, t, t_new, h, last, y, y_new, f_new,
+                                            dense, counts, obs)
+
+
+def observe_finish(observer, model, stepper, status, t, y, settings, counts, obs):
+    """``finish`` of ``observer``, with the final status."""
+    dim, _, material, protocol = model_parts(model)
+    _OBSERVER_MODULES[observer].finish(dim, material, protocol, stepper, status, t, y, settings,
+                                       counts, obs)
+
+
+def _observer_call(plain, kernel_name):
+    def implementation_for(observer, model):
+        dim, _, material, protocol = model_parts(model)
+        kernel = getattr(_OBSERVER_MODULES[observer], kernel_name)
+        return forwarding(plain, kernel, dim, material, protocol)
+    return implementation_for
+
+
+for _plain, _name in ((observe_start, "start"), (observe_step, "step"),
+                      (observe_finish, "finish")):
+    specialise_on_literal(_plain, _observer_call(_plain, _name), literals=2, inline="always")
+
+
+@jit
+def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_new, f_new,
+              dense, counts, y_tmp, f_tmp, t_end, rtol, atol, h_max, max_steps, h_fixed):
+    """Integrate from (0, y) to ``t_end`` (or until the observer stops it); returns the status.
+
+    Parameters
+    ----------
+    stepper, observer, model : int
+        ``codes.STEPPER_*``, ``analysis.observer.OBSERVER_*``, ``codes.model_code``
+        (compile-time constants).
+    params : float64[N_PARAMS]
+        The case's parameters (:mod:`..model.params`).
+    ws, sws, obs
+        The model's workspace (:func:`..model.layout.new_workspace`), the stepper's
+        (``ode.registry.new_workspace``) and the observer's arrays.
+    settings : float64[:]
+        Passed to the observer.
+    y : float64[n]
+        Initial state on entry, final state on return.
+    f, y_new, f_new : float64[n]
+        Scratch: f(t, y), and the state and derivative at the end of a step.
+    dense : float64[N_DENSE, n]
+        The continuous extension of the last accepted step.
+    counts : int64[3]
+        Output ``(accepted steps, rejected steps, RHS evaluations)``.
+    y_tmp, f_tmp : float64[n]
+        Scratch of the initial step.
+    t_end, rtol, atol, h_max : float
+    max_steps : int
+        Budget of attempted steps (accepted + rejected).
+    h_fixed : float
+        If positive, fixed steps of this size without error control (for order tests).
+
+    Returns
+    -------
+    int
+        ``codes.STATUS_*``.
+    """
+    counts[0] = 0
+    counts[1] = 0
+    rhs(model, 0.0, y, f, params, ws)
+    counts[2] = 1  # f(y0)
+    observe_start(observer, model, params, ws, settings, t_end, y, f, obs)
+    if h_fixed > 0.0:
+        h = h_fixed
+    else:
+        h = initial_step(model, params, ws, 0.0, y, f, t_end, rtol, atol, y_tmp, f_tmp,
+                         initial_step_order(stepper))
+        counts[2] += 1
+    t = 0.0
+    status = STATUS_OK
+    while t < t_end:
+        if counts[0] + counts[1] >= max_steps:
+            status = STATUS_MAX_STEPS
+            break
+        code, h, h_next, last = attempt(stepper, model, params, ws, sws, t, y, f, y_new, f_new,
+                                        dense, t_end, h, h_max, h_fixed, rtol, atol, counts)
+        if code == STEP_REJECTED:
+            h = h_next
+            continue
+        if code != STEP_ACCEPTED:
+            status = code
+            break
+        t_new = t_end if last else t + h
+        action = observe_step(observer, model, stepper, params, ws, sws, settings, t, t_new, h,
+                              last, y, y_new, f_new, dense, counts, obs)
+        if action == RETRY:  # counted as a rejected step
+            counts[0] -= 1
+            counts[1] += 1
+            h = 0.5 * h
+            continue
+        copy_vector(y_new, y)
+        copy_vector(f_new, f)
+        t = t_new
+        h = h_next
+        if action == STOP:
+            break
+    if status == STATUS_OK and not all_finite(y):
+        status = STATUS_NON_FINITE
+    observe_finish(observer, model, stepper, status, t, y, settings, counts, obs)
+    return status

@@ -1,0 +1,1 @@
+"""Carlson's integrals, the shape tensors P and R, small linear algebra."""

@@ -1,0 +1,47 @@
+"""The physical parameters of one case, packed in one float64 vector.
+
+Every kernel of the model reads its parameters from one vector, laid out by
+:data:`PARAM_NAMES`; the offsets ``P_<NAME>`` are generated from that tuple. A new parameter is a
+new name here (and a keyword of :func:`pack_params`).
+
+* ``G``: the viscous/elastic stress ratio ``mu_f rate / eta_s`` (2.13), and ``two_over_g``,
+  its ``2 / G`` of (4.4), which the right-hand side uses (kept so that no evaluation divides);
+* ``L0_ij``: the far-field velocity gradient ``du_i/dx_j`` at unit rate, row-major; the flow
+  protocol scales it in time (:mod:`.flow`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+PARAM_NAMES = (
+    "G", "two_over_g",
+    "L0_11", "L0_12", "L0_13", "L0_21", "L0_22", "L0_23", "L0_31", "L0_32", "L0_33",
+)
+N_PARAMS = len(PARAM_NAMES)
+PARAM_INDEX = {name: i for i, name in enumerate(PARAM_NAMES)}
+
+P_G = PARAM_INDEX["G"]
+P_TWO_OVER_G = PARAM_INDEX["two_over_g"]
+P_L0 = PARAM_INDEX["L0_11"]  # L0[i, j] at P_L0 + 3 i + j
+
+
+def pack_params(G, velocity_gradient) -> np.ndarray:
+    """The parameter vector (or one row per case) of :data:`PARAM_NAMES`.
+
+    Parameters
+    ----------
+    G : float or float64[n]
+    velocity_gradient : float64[3, 3] or float64[n, 3, 3]
+
+    Returns
+    -------
+    float64[N_PARAMS] or float64[n, N_PARAMS]
+    """
+    g = np.asarray(G, dtype=np.float64)
+    l0 = np.asarray(velocity_gradient, dtype=np.float64)
+    out = np.empty((*g.shape, N_PARAMS))
+    out[..., P_G] = g
+    out[..., P_TWO_OVER_G] = 2.0 / g
+    out[..., P_L0:P_L0 + 9] = l0.reshape(*g.shape, 9)
+    return out

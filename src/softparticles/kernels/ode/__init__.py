@@ -1,0 +1,1 @@
+"""The steppers, their shared step control and dense output, and their registry."""
