@@ -41,6 +41,7 @@ from _common import (
 )
 
 BENCH_DIR = Path(__file__).resolve().parent
+FLOP_COUNT = BENCH_DIR.parent / "research" / "flop_count.py"
 REPORT = OUTPUT_DIR / "report.md"
 RTOL_STUDY = 1e-6
 #: Work-precision group of numbalsoda on benchmarks/prototype.py's right-hand side (3-D).
@@ -213,8 +214,8 @@ def sec_kernels(plan, naive):
 
 
 def sec_flops(plan):
-    """Flops per right-hand side, counted in a separate process (``flop_count.py``)."""
-    proc = subprocess.run([sys.executable, str(BENCH_DIR / "flop_count.py"), "--states",
+    """Flops per right-hand side, counted in a separate process (``research/flop_count.py``)."""
+    proc = subprocess.run([sys.executable, str(FLOP_COUNT), "--states",
                            str(plan.flop_states)], capture_output=True, text=True, check=True)
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -847,7 +848,7 @@ def render_flops(sections, plan):
     lines += [
         f"Counted on {fl['3']['n_states']} random states per dimension (the kind of bench_core "
         "section 2) by running the kernels' Python source on counting floats "
-        "(`benchmarks/flop_count.py`; this machine has no hardware flop counter). "
+        "(`research/flop_count.py`; this machine has no hardware flop counter). "
         "`+ - * /` and sqrt count 1 flop each; calls of exp, tanh, acos, ... are listed "
         "apart and not counted as flops. The interpreted derivatives differ from the compiled "
         f"kernel's by at most {max_diff:.1e} "

@@ -1,4 +1,4 @@
-"""The stiff-method prototypes of ``benchmarks/stiff_methods.py`` do what they claim.
+"""The stiff-method prototypes of ``research/stiff_methods.py`` do what they claim.
 
 * The ARK5(4)8L[2]SA coefficients satisfy the additive Runge-Kutta order conditions (every
   bicoloured rooted tree up to order 5, both tableaux sharing the weights), the embedded weights
@@ -9,21 +9,16 @@
 * The Hermite interpolants of the dense-output check are exact on polynomials of their degree.
 """
 
-import importlib
 import itertools
-import sys
 from functools import cache
-from pathlib import Path
 
+import baselines
+import bench_throughput
 import numpy as np
 import pytest
+import stiff_methods as stiff
 
 from softparticles.kernels.model import new_workspace, rhs
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-stiff = importlib.import_module("stiff_methods")
-baselines = importlib.import_module("baselines")
-bench_throughput = importlib.import_module("bench_throughput")
 
 
 @cache

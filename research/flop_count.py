@@ -22,7 +22,8 @@ Conventions and limits:
   neither reassociate nor contract ``a * b + c`` into an FMA, so the source operations are
   close to what executes.
 
-Run as ``python benchmarks/flop_count.py [--states N]``; prints one JSON object.
+Run as ``python research/flop_count.py [--states N]``; prints one JSON object. The benchmark
+suite (``benchmarks/run_all.py``, section 2) runs it in its own process for the report.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import math
 import sys
 import types
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 
@@ -280,7 +282,9 @@ def main(argv=None):
     parser.add_argument("--states", type=int, default=200)
     args = parser.parse_args(argv)
 
-    # Same kind of states as bench_core's right-hand-side timing (seeded).
+    # Same kind of states as bench_core's right-hand-side timing (seeded); bench_core is a
+    # script of the benchmark suite, not an installed module.
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from bench_core import SHEAR, random_states_2d, random_states_3d
 
     from softparticles.kernels.model import new_workspace, rhs

@@ -34,8 +34,9 @@ against scipy DOP853 at rtol 1e-13 (the work-precision section's error and refer
 one thread; the prototypes in a compiled loop over the cases, the engine through
 ``evaluate_chunk``; minimum of ``--repeat`` runs.
 
-Run: ``.venv/bin/python benchmarks/stiff_methods.py`` (about 2 minutes); writes
-``benchmarks/output/stiff_methods.md``.
+Run: ``.venv/bin/python research/stiff_methods.py`` (about 2 minutes); writes
+``research/output/stiff_methods.md``. It reuses the benchmark suite's helpers (``baselines``,
+``bench_throughput``, ``_common`` in ``benchmarks/``).
 """
 
 from __future__ import annotations
@@ -49,7 +50,8 @@ from pathlib import Path
 import numba
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+# The benchmark suite's modules (baselines, bench_throughput, _common) are imported as scripts.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import baselines
 import bench_throughput as bt
@@ -57,9 +59,11 @@ import bench_throughput as bt
 from softparticles.kernels.model import new_workspace, principal_frame_2d, rhs
 from softparticles.kernels.shape_tensors import shape_coefficients_2d_from_ratio
 
+OUTPUT_DIR = Path(__file__).resolve().parent / "output"
+
 # ARK5(4)8L[2]SA, Kennedy & Carpenter, Appl. Numer. Math. 44 (2003) 139-181 (coefficients as in
 # SUNDIALS ARKODE's ARK548L2SA_ERK_8_4_5 / ARK548L2SA_DIRK_8_4_5; checked by the order conditions in
-# tests/test_stiff_prototypes.py).
+# research/tests/test_stiff_prototypes.py).
 ARK_GAMMA = 41.0 / 200.0
 ARK_EXPLICIT = np.zeros((8, 8))
 ARK_IMPLICIT = np.zeros((8, 8))
@@ -432,10 +436,10 @@ def dense_output_check(cases, t_end, rtol):
 
 
 def main(argv=None) -> int:
-    """Run the comparison and write ``benchmarks/output/stiff_methods.md``."""
+    """Run the comparison and write ``research/output/stiff_methods.md``."""
     # Here, not at the top: the test suite imports this module, and studies/ has its own
     # _common module that a cached benchmarks/_common would shadow.
-    from _common import OUTPUT_DIR, sig, table
+    from _common import sig, table
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=64)
@@ -510,7 +514,7 @@ def main(argv=None) -> int:
         "closed-form implicit stress solves (each about one right-hand side's frame change and "
         "shape coefficients). The engine's time includes its per-step analysis (labels, "
         "signals, events, running integrals: about a third of its time in 2-D), the "
-        "prototypes' does not. See the module docstring of `benchmarks/stiff_methods.py`.",
+        "prototypes' does not. See the module docstring of `research/stiff_methods.py`.",
         "",
         table(("method", "rtol", "ms / case", "RHS / case", "solves / case", "err median",
                "err max"), rows),
