@@ -359,6 +359,7 @@ def test_cli_local_cluster(tmp_path, monkeypatch, capsys):
     assert len({pid for _, pid, _ in attempts}) == 1
 
 
+@pytest.mark.slow
 def test_a_killed_worker_loses_no_chunk(tmp_path, monkeypatch):
     raw = {**RAW, "output": {"chunk_size": 4}}  # 12 chunks
     ref = local_run(tmp_path / "local", raw=raw)

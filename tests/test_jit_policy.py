@@ -106,6 +106,7 @@ def test_an_allocating_kernel_may_return_new_arrays():
     assert ramp(3).tolist() == [0.0, 1.0, 2.0]
 
 
+@pytest.mark.slow
 def test_a_literal_dimension_compiles_only_that_dimensions_right_hand_side(tmp_path):
     # In a fresh process with an empty cache: a kernel calling rhs(2, ...) must not type and
     # compile rhs_3d (and its shape-tensor and eigen-solver callees); one with rhs(3, ...)
@@ -136,6 +137,7 @@ def test_a_literal_dimension_compiles_only_that_dimensions_right_hand_side(tmp_p
     assert proc.stdout.split() == ["1", "0", "1", "1"]
 
 
+@pytest.mark.slow
 def test_a_literal_stepper_compiles_only_that_steppers_code(tmp_path):
     # In a fresh process with an empty cache: a kernel stepping with a literal STEPPER_DOP853
     # must not type and compile RODAS4's LU solver or DOPRI5's dense output, and its

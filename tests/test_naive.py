@@ -413,6 +413,7 @@ def test_long_cylinder_3d_matches_2d_steady_state():
     assert_allclose(np.linalg.det(out["F"][-1]), 1.0, rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_sphere_in_shear_einstein_limit():
     """3-D initially spherical particle: mu' -> 5/2 (Einstein) and D/G -> 5/4 as G -> 0.
 
