@@ -3,8 +3,8 @@
 1. scipy ``solve_ivp(method="RK45")`` in a Python loop with the plain numpy right-hand side of
    ``tests/naive.py`` (state: the deformation gradient F): what a Python user writes first.
 2. scipy ``solve_ivp`` (RK45 and LSODA) with the package's own njit right-hand side
-   ``softparticles.kernels.model.rhs`` (``compiled_rhs``) behind a thin Python wrapper (one preallocated
-   workspace).
+   (``softparticles.kernels.model.rhs.compiled_rhs``) behind a thin Python wrapper (one
+   preallocated workspace).
 3. numbalsoda's ``dop853`` and ``lsoda`` with a numba ``cfunc`` right-hand side that calls the
    same ``rhs`` kernel, so the right-hand-side cost is identical and the comparison is about
    the integrator and the engine around it; run inside a ``numba.prange`` over the cases.

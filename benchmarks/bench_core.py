@@ -41,29 +41,24 @@ from scipy.integrate import solve_ivp
 
 from softparticles import checks
 from softparticles.api import initial_state, simulate
+from softparticles.codes import STEPPER_DOP853, model_code
 from softparticles.flows import named_velocity_gradient
-from softparticles.kernels.math.linalg import (
-    eigh3_fast,
-    sym_from_frame3,
-    sym_to_frame3,
-    to_frame3,
+from softparticles.kernels.drivers.trajectory import (
+    N_OBSERVABLES,
+    integrate_trajectory,
+    trajectory_kernel,
 )
-from softparticles.kernels.model import (
-    PR_CLOSED_FORM,
-    PR_QUADRATURE,
-    new_workspace,
-    pack_sym3,
-    rhs_2d,
-    rhs_3d,
-    unpack_sym3,
-)
+from softparticles.kernels.math.linalg import eigh3_fast, sym_from_frame3, sym_to_frame3
 from softparticles.kernels.math.shape_tensors import (
     NEAR_EQUAL,
     shape_coefficients_2d,
     shape_coefficients_3d,
     shape_coefficients_quadrature_3d,
 )
-from softparticles.kernels.trajectory import _integrate_trajectory, integrate_trajectory
+from softparticles.kernels.model.flow import velocity_gradient_in_frame
+from softparticles.kernels.model.layout import new_workspace, pack_sym3, unpack_sym3
+from softparticles.kernels.model.params import pack_params
+from softparticles.kernels.model.rhs import rhs, rhs_2d, rhs_3d
 
 OUTPUT = ROOT / "benchmarks" / "output" / "core.md"
 SYM3 = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
@@ -205,26 +200,43 @@ def _loop_closed_form_2d(vs, n_sweeps):
     return acc
 
 
+MODEL_2D = model_code(2)
+MODEL_3D = model_code(3)
+MODEL_3D_QUADRATURE = model_code(3, shape_tensors=1)
+
+
 @numba.njit
-def _loop_rhs_3d(states, l0, two_over_g, pr_method, n_sweeps):
+def _loop_rhs_3d(states, params, n_sweeps):
     ws = new_workspace()
     dydt = np.empty(12)
     acc = 0.0
     for _ in range(n_sweeps):
         for n in range(states.shape[0]):
-            rhs_3d(states[n], dydt, l0, two_over_g, pr_method, ws)
+            rhs(MODEL_3D, 0.0, states[n], dydt, params, ws)
             acc += dydt[0] + dydt[11]
     return acc
 
 
 @numba.njit
-def _loop_rhs_2d(states, l0, two_over_g, pr_method, n_sweeps):
+def _loop_rhs_3d_quadrature(states, params, n_sweeps):
+    ws = new_workspace()
+    dydt = np.empty(12)
+    acc = 0.0
+    for _ in range(n_sweeps):
+        for n in range(states.shape[0]):
+            rhs(MODEL_3D_QUADRATURE, 0.0, states[n], dydt, params, ws)
+            acc += dydt[0] + dydt[11]
+    return acc
+
+
+@numba.njit
+def _loop_rhs_2d(states, params, n_sweeps):
     ws = new_workspace()
     dydt = np.empty(6)
     acc = 0.0
     for _ in range(n_sweeps):
         for n in range(states.shape[0]):
-            rhs_2d(states[n], dydt, l0, two_over_g, pr_method, ws)
+            rhs(MODEL_2D, 0.0, states[n], dydt, params, ws)
             acc += dydt[0] + dydt[5]
     return acc
 
@@ -244,7 +256,7 @@ def _loop_unpack_eigh3(states, n_sweeps):
 
 
 @numba.njit
-def _loop_frames(states, frames, l0, n_sweeps):
+def _loop_frames(states, frames, params, n_sweeps):
     tau = np.empty((3, 3))
     a = np.empty((3, 3))
     b = np.empty((3, 3))
@@ -256,7 +268,7 @@ def _loop_frames(states, frames, l0, n_sweeps):
             q = frames[n]
             # The four frame changes of rhs_3d: L0 and tau in, dPsi and dtau out (packed).
             unpack_sym3(states[n], 6, tau)
-            to_frame3(q, l0, a)
+            velocity_gradient_in_frame(q, params, 1.0, a)
             sym_to_frame3(q, tau, b)
             sym_from_frame3(q, a, c)
             pack_sym3(c, out, 0)
@@ -390,7 +402,7 @@ def bench_first_call():
     t0 = time.perf_counter()
     simulate(0.4, t_end=1.0)
     second = time.perf_counter() - t0
-    stats = _integrate_trajectory.stats  # the compiled kernel simulate calls
+    stats = trajectory_kernel(MODEL_3D, STEPPER_DOP853).stats  # the kernel simulate calls
     return {
         "first": first,
         "second": second,
@@ -425,18 +437,16 @@ def bench_shape_tensors(rng, settings):
 def bench_rhs(rng, settings, naive):
     """Section 2: ns per right-hand side, 3-D breakdown, and the numpy RHS per Python call."""
     n = settings.n_inputs
-    two_over_g = 2.0 / 0.4
+    params = pack_params(0.4, SHEAR)
     states = random_states_3d(rng, n)
     states_2d = random_states_2d(rng, n)
     quad_states = np.ascontiguousarray(states.y[: settings.n_quadrature])
     rows = [
         ("rhs_3d, closed-form P/R", time_compiled_loop(
-            _loop_rhs_3d, (states.y, SHEAR, two_over_g, PR_CLOSED_FORM), n, settings)),
-        ("rhs_2d", time_compiled_loop(
-            _loop_rhs_2d, (states_2d, SHEAR, two_over_g, PR_CLOSED_FORM), n, settings)),
-        ("rhs_3d, quadrature P/R (pr_method=1)", time_compiled_loop(
-            _loop_rhs_3d, (quad_states, SHEAR, two_over_g, PR_QUADRATURE), quad_states.shape[0],
-            settings)),
+            _loop_rhs_3d, (states.y, params), n, settings)),
+        ("rhs_2d", time_compiled_loop(_loop_rhs_2d, (states_2d, params), n, settings)),
+        ("rhs_3d, quadrature P/R", time_compiled_loop(
+            _loop_rhs_3d_quadrature, (quad_states, params), quad_states.shape[0], settings)),
     ]
 
     # Breakdown of rhs_3d: its parts timed alone on the same states.
@@ -450,7 +460,7 @@ def bench_rhs(rng, settings, naive):
         ("shape_coefficients_3d at the states' axes",
          time_compiled_loop(_loop_closed_form_3d, (x_states,), n, settings)),
         ("4 frame changes (to_frame3, sym_to_frame3, sym_from_frame3 + pack_sym3 x2)",
-         time_compiled_loop(_loop_frames, (states.y, states.frames, SHEAR), n, settings)),
+         time_compiled_loop(_loop_frames, (states.y, states.frames, params), n, settings)),
     ]
     near = np.zeros(n, dtype=bool)
     for i, j in ((0, 1), (0, 2), (1, 2)):
@@ -516,16 +526,17 @@ def kernel_runner(case, rtol, atol, t_out):
     into the compiled kernel and the Python wrapper (argument checks and the DataFrame). Keep it
     in step with ``simulate`` if the kernel's signature changes.
     """
-    frame = checks.orientation(case.angles, 3)
+    frame = np.ascontiguousarray(checks.orientation(case.angles, 3))
     y0, mu0 = initial_state(3, np.asarray(case.axes, dtype=float), frame)
+    params = pack_params(case.G, SHEAR)
     m = t_out.size
 
     def run():
         stats = np.zeros(4, dtype=np.int64)
         integrate_trajectory(
-            3, SHEAR, 2.0 / case.G, PR_CLOSED_FORM, y0, frame, mu0, t_out, rtol, atol, math.inf,
+            MODEL_3D, STEPPER_DOP853, params, y0, frame, mu0, t_out, rtol, atol, math.inf,
             2_000_000, 0.0, np.empty((m, 12)), np.empty((m, 3, 3)), np.empty((m, 3)),
-            np.empty((m, 3, 3)), np.empty(m), stats,
+            np.empty((m, 3, 3)), np.empty(m), np.empty((m, N_OBSERVABLES)), stats,
         )
         return stats
 
@@ -638,7 +649,8 @@ def bench_compile(child=CHILD, labels=("cold (empty NUMBA_CACHE_DIR)",
 # --------------------------------------------------------------------------------------------
 
 # Cached package kernels this run loads, directly or through the benchmark loops.
-CACHED_KERNELS = (_integrate_trajectory, rhs_3d, rhs_2d, shape_coefficients_3d,
+CACHED_KERNELS = (trajectory_kernel(MODEL_3D, STEPPER_DOP853), rhs_3d, rhs_2d,
+                  shape_coefficients_3d,
                   shape_coefficients_quadrature_3d, shape_coefficients_2d, eigh3_fast)
 
 

@@ -113,6 +113,7 @@ def test_an_allocating_kernel_may_return_new_arrays():
     assert ramp(3).tolist() == [0.0, 1.0, 2.0]
 
 
+@pytest.mark.slow
 def test_a_model_variant_compiles_only_its_own_right_hand_side(tmp_path):
     # In a fresh process with an empty cache: a kernel calling rhs(2, ...) must not type and
     # compile rhs_3d (and its shape-tensor and eigen-solver callees); one with rhs(3, ...)
@@ -137,6 +138,7 @@ def test_a_model_variant_compiles_only_its_own_right_hand_side(tmp_path):
     assert proc.stdout.split() == ["1", "0", "1", "1"]
 
 
+@pytest.mark.slow
 def test_a_literal_stepper_compiles_only_that_steppers_code(tmp_path):
     # In a fresh process with an empty cache: a trajectory kernel of DOP853 must not type and
     # compile RODAS4's LU solver or DOPRI5's dense output, and must compile DOP853's

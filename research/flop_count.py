@@ -22,7 +22,8 @@ Conventions and limits:
   neither reassociate nor contract ``a * b + c`` into an FMA, so the source operations are
   close to what executes.
 
-Run as ``python benchmarks/flop_count.py [--states N]``; prints one JSON object.
+Run as ``python research/flop_count.py [--states N]``; prints one JSON object. The benchmark
+suite (``benchmarks/run_all.py``, section 2) runs it in its own process for the report.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import math
 import sys
 import types
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 
@@ -228,8 +230,11 @@ def switch_kernels_to_python():
                 setattr(module, attr, np_shim)
 
 
-def count(dim, states, l0, two_over_g):
-    """Flop counts of ``rhs`` on each state (call after :func:`switch_kernels_to_python`).
+def count(dim, states, params):
+    """Flop counts of the right-hand side on each state (after :func:`switch_kernels_to_python`).
+
+    The parameters are plain floats, as constants are to the compiled kernel: the far field's
+    factor ``g = 1`` of the steady flow then costs nothing here either.
 
     Returns
     -------
@@ -239,18 +244,21 @@ def count(dim, states, l0, two_over_g):
     outputs : ndarray
         The interpreted derivatives, for the check against the compiled kernel.
     """
-    from softparticles.kernels import model
+    from softparticles.codes import MATERIAL_NEO_HOOKEAN, SHAPE_TENSORS_CLOSED_FORM
+    from softparticles.kernels.model import layout, rhs
 
     per_state = []
     PART_COUNTS.clear()
     outputs = np.empty_like(states)
-    l0_c = np.array([[CountingFloat(v) for v in row] for row in l0], dtype=object)
     for k, y in enumerate(states):
-        ws = model.new_workspace()
+        ws = layout.new_workspace()
         y_c = np.array([CountingFloat(v) for v in y], dtype=object)
         dydt = _object_array(y.shape)
         COUNTS.clear()
-        model.rhs(dim, y_c, dydt, l0_c, CountingFloat(two_over_g), 0, ws)
+        if dim == 2:
+            rhs.rhs_2d(MATERIAL_NEO_HOOKEAN, 1.0, y_c, dydt, params, ws)
+        else:
+            rhs.rhs_3d(SHAPE_TENSORS_CLOSED_FORM, MATERIAL_NEO_HOOKEAN, 1.0, y_c, dydt, params, ws)
         per_state.append(Counter(COUNTS))
         outputs[k] = dydt.astype(float)
     return per_state, {k: Counter(v) for k, v in PART_COUNTS.items()}, outputs
@@ -280,26 +288,30 @@ def main(argv=None):
     parser.add_argument("--states", type=int, default=200)
     args = parser.parse_args(argv)
 
-    # Same kind of states as bench_core's right-hand-side timing (seeded).
+    # Same kind of states as bench_core's right-hand-side timing (seeded); bench_core is a
+    # script of the benchmark suite, not an installed module.
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from bench_core import SHEAR, random_states_2d, random_states_3d
 
-    from softparticles.kernels.model import new_workspace, rhs
+    from softparticles.kernels.model.layout import new_workspace
+    from softparticles.kernels.model.params import pack_params
+    from softparticles.kernels.model.rhs import compiled_rhs
 
     rng = np.random.default_rng(20240602)
-    two_over_g = 2.0 / 0.4
+    params = pack_params(0.4, SHEAR)
     sets = {3: random_states_3d(rng, args.states).y, 2: random_states_2d(rng, args.states)}
     compiled = {}
     for dim, states in sets.items():
         ws = new_workspace()
         out = np.empty_like(states)
         for k, y in enumerate(states):
-            rhs(dim, y, out[k], SHEAR, two_over_g, 0, ws)
+            compiled_rhs(dim)(0.0, y, out[k], params, ws)
         compiled[dim] = out
 
     switch_kernels_to_python()
     result = {}
     for dim, states in sets.items():
-        per_state, parts, outputs = count(dim, states, SHEAR, two_over_g)
+        per_state, parts, outputs = count(dim, states, [float(v) for v in params])
         summary = summarise(per_state, parts, len(states))
         scale = np.maximum(np.abs(compiled[dim]), 1.0)
         summary["max_diff_vs_compiled"] = float(np.max(np.abs(outputs - compiled[dim]) / scale))

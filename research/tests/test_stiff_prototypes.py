@@ -1,4 +1,4 @@
-"""The stiff-method prototypes of ``benchmarks/stiff_methods.py`` do what they claim.
+"""The stiff-method prototypes of ``research/stiff_methods.py`` do what they claim.
 
 * The ARK5(4)8L[2]SA coefficients satisfy the additive Runge-Kutta order conditions (every
   bicoloured rooted tree up to order 5, both tableaux sharing the weights), the embedded weights
@@ -9,22 +9,18 @@
 * The Hermite interpolants of the dense-output check are exact on polynomials of their degree.
 """
 
-import importlib
 import itertools
-import sys
 from functools import cache
-from pathlib import Path
 
+import baselines
+import bench_throughput
 import numpy as np
 import pytest
+import stiff_methods as stiff
 
-from helpers import model_rhs
 from softparticles.kernels.model.layout import new_workspace
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-stiff = importlib.import_module("stiff_methods")
-baselines = importlib.import_module("baselines")
-bench_throughput = importlib.import_module("bench_throughput")
+from softparticles.kernels.model.params import pack_params
+from softparticles.kernels.model.rhs import compiled_rhs
 
 
 @cache
@@ -111,8 +107,10 @@ def test_relaxation_solve_satisfies_its_equation():
         y = x.copy()
         stiff.solve_relaxation_2d(y, c, l0, ws)
         np.testing.assert_array_equal(y[:3], x[:3])
-        with_relaxation = model_rhs(2, 2.0, l0)(y)  # 2/G = 1
-        without = model_rhs(2, np.inf, l0)(y)  # 2/G = 0
+        with_relaxation = np.empty(6)
+        without = np.empty(6)
+        compiled_rhs(2)(0.0, y, with_relaxation, pack_params(2.0, l0), ws)  # 2/G = 1
+        compiled_rhs(2)(0.0, y, without, pack_params(np.inf, l0), ws)  # 2/G = 0
         d_lab = with_relaxation[3:] - without[3:]  # D^p at y, lab frame (11, 22, 12)
         np.testing.assert_allclose(y[3:] - x[3:], c * d_lab, rtol=1e-11,
                                    atol=1e-12 * max(1.0, np.abs(y[3:]).max()))
