@@ -9,19 +9,34 @@ node, as wide as a cell of the node's level and centred on it, finer levels on t
 finest nodes along a boundary show it at the finest resolution, while a coarse node covers
 the uniform region around it. ``boundary=True`` draws the lines between neighbouring nodes
 (grid points, or nodes one finest spacing apart) whose regime differs.
+
+Grid data stay cells when filtered to any subset: the cells sit on the study's grid (from
+``df.attrs``), so a gap left by a filter stays a gap. Several studies combined with
+:func:`softparticles.datasets.combine` are drawn over the union of their grids. A numeric colour
+column of both signs, or a signed quantity (``mu_int_*``, ``N1_*``, ``N2_*``, ...), gets a
+diverging colour map centred at 0; a log axis spanning less than two decades gets plain
+tick labels (0.2, 0.5, 1, ...).
 """
 
 from __future__ import annotations
 
+import difflib
 import functools
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from .datasets import specs_of
 from .engine import CASE_COLUMNS, REGIME_LABELS, STATUS_LABELS, SUMMARY_COLUMNS
 from .study.refine import COORDINATE_COLUMNS, Lattice, boundary_pairs
+
+
+class PlotWarning(UserWarning):
+    """A study finished, but the phase diagram of its ``[plot]`` section could not be drawn."""
+
 
 #: One colour per regime, always the same (Okabe-Ito palette, colour-blind safe).
 REGIME_COLORS = {
@@ -71,6 +86,12 @@ LOG_DECADES = 2.0  # log axis when positive values span more than this many deca
 TITLE_CHARS_PER_PANEL = 48  # title wrapping, at the default font size
 TITLE_CHARS_PER_INCH = 11
 LEGEND_WIDTH_INCHES = 2.3
+GRID_FILL = 0.5  # data without a grid spec are drawn as cells if they fill this much of one
+GRID_SNAP_RTOL = 1e-9  # values this close to a grid study's axis value lie on it
+#: Columns whose sign means something: a diverging colour map centred at 0, whatever the data.
+SIGNED_COLUMNS = ("mu_int_mean", "mu_int_final", "N1_mean", "N1_final", "N2_mean", "N2_final",
+                  "theta_rate", "log_aspect_rate", "lam")
+DIVERGING_CMAP = "RdBu_r"
 
 
 def label(column: str) -> str:
@@ -88,7 +109,8 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
     Parameters
     ----------
     df : pandas.DataFrame
-        Results, e.g. ``softparticles.load(DIR)`` (possibly filtered with ``df.query``).
+        Results, e.g. ``softparticles.load(DIR)`` (possibly filtered with ``df.query``), or
+        several studies' results combined with :func:`softparticles.datasets.combine`.
     x, y : str
         Numeric columns for the axes, usually parameters (``"G"``, ``"aspect_b"``, ...).
     color : str
@@ -105,8 +127,9 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
     boundary : bool
         Draw the boundary: a line across every edge between two neighbours whose ``color``
         label differs (for a numeric ``color``: whose ``regime`` differs). Neighbours are
-        adjacent grid points, or for refined data nodes one finest lattice spacing apart, so
-        the line follows the finest cells along the boundary. Needs grid or refined data.
+        adjacent grid points (of the study's grid, so any subset of a grid works), or for
+        refined data nodes one finest lattice spacing apart, so the line follows the finest
+        cells along the boundary. Needs grid data, or refined data over two refined axes.
 
     Returns
     -------
@@ -115,9 +138,10 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
     Raises
     ------
     ValueError
-        Unknown or non-numeric columns, no rows, other parameters varying on a grid (cells
-        would overlap): then filter (``df.query``, CLI ``--where``) or facet; ``boundary`` for
-        scattered data.
+        Unknown (with the closest names) or non-numeric columns, no rows, other parameters
+        varying on a grid (cells would overlap): then filter (``df.query``, CLI ``--where``) or
+        facet; ``boundary`` for data without neighbours (random or Sobol' sampling, refined
+        data over an axis that was not refined), saying which.
     """
     from matplotlib.figure import Figure
 
@@ -143,7 +167,7 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
     if boundary:
         boundary_column = color if scale.discrete else "regime"
         _check_column(df, boundary_column, "boundary", numeric=False)
-    spec = df.attrs.get("spec") or {}
+    specs = specs_of(df)
 
     if ax is None:
         ncols = min(len(panels), 3)
@@ -157,10 +181,14 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
         fig, axes = ax.figure, [ax]
     projected = set()
     for axis, (title, part) in zip(axes, panels, strict=True):
-        projected |= _draw_panel(axis, part, x, y, scale, (x, y, facet), (logx, logy), spec,
+        projected |= _draw_panel(axis, part, x, y, scale, (x, y, facet), (logx, logy), specs,
                                  boundary_column)
         axis.set_xscale("log" if logx else "linear")
         axis.set_yscale("log" if logy else "linear")
+        if logx:
+            _readable_log_ticks(axis.xaxis, *axis.get_xlim())
+        if logy:
+            _readable_log_ticks(axis.yaxis, *axis.get_ylim())
         if title:
             axis.set_title(title, fontsize="medium")
         axis.set_xlabel(label(x))
@@ -181,17 +209,23 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
 
 def _check_column(df, column, name: str, numeric: bool) -> None:
     if column not in df.columns:
-        raise ValueError(f"{name}: unknown column {column!r}; available: "
-                         f"{', '.join(map(str, df.columns))}")
+        names = [str(c) for c in df.columns]
+        close = difflib.get_close_matches(str(column), names, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(f"{name}: unknown column {column!r}{hint}; available: "
+                         f"{', '.join(names)}")
     if numeric and not (pd.api.types.is_numeric_dtype(df[column])
                         and not pd.api.types.is_bool_dtype(df[column])):
         raise ValueError(f"{name}: column {column!r} is not numeric")
 
 
 def _auto_log(df: pd.DataFrame, column: str) -> bool:
-    """Log axis for a column the study sampled on a log range, or by :func:`_log_scale`."""
-    axis = (df.attrs.get("spec") or {}).get("parameters", {}).get(column)
-    return (isinstance(axis, dict) and "log" in axis) or _log_scale(df[column], column)
+    """Log axis for a column a study sampled on a log range, or by :func:`_log_scale`."""
+    axes = [spec.get("parameters", {}).get(column) for spec in specs_of(df)]
+    if any(isinstance(axis, dict) and "log" in axis for axis in axes):
+        v = df[column].to_numpy(dtype=float)
+        return bool(np.all(v[np.isfinite(v)] > 0))
+    return _log_scale(df[column], column)
 
 
 def _log_scale(values: pd.Series, name: str) -> bool:
@@ -254,9 +288,16 @@ class _ColorScale:
         finite = v[np.isfinite(v)]
         self.has_nan = finite.size < v.size
         lo, hi = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
-        log = _log_scale(values, "color")
-        self.norm = LogNorm(lo, hi) if log else Normalize(lo, hi if hi > lo else lo + 1.0)
-        self.cmap = mpl.colormaps["viridis"].with_extremes(bad=NAN_COLOR)
+        self.signed = column in SIGNED_COLUMNS or bool(lo < 0.0 < hi)
+        if self.signed:  # white at 0, the same colour strength for +x and -x
+            limit = max(abs(lo), abs(hi)) or 1.0
+            self.norm = Normalize(-limit, limit)
+            cmap = DIVERGING_CMAP
+        else:
+            log = _log_scale(values, "color")
+            self.norm = LogNorm(lo, hi) if log else Normalize(lo, hi if hi > lo else lo + 1.0)
+            cmap = "viridis"
+        self.cmap = mpl.colormaps[cmap].with_extremes(bad=NAN_COLOR)
         self.mappable = None
 
     def codes(self, values: pd.Series) -> np.ndarray:
@@ -316,7 +357,7 @@ def _categories(values: pd.Series) -> list:
 # --- drawing --------------------------------------------------------------------------------
 
 def _draw_panel(ax, part: pd.DataFrame, x: str, y: str, scale: _ColorScale, exclude, logs,
-                spec: dict, boundary_column) -> set:
+                specs: list, boundary_column) -> set:
     """Cells for grid or refined data, points otherwise; returns the parameters projected over."""
     leftover = _varied(part, exclude)
     xs, ys = part[x].to_numpy(dtype=float), part[y].to_numpy(dtype=float)
@@ -328,30 +369,94 @@ def _draw_panel(ax, part: pd.DataFrame, x: str, y: str, scale: _ColorScale, excl
             f'slice, e.g. where "{leftover[0]} == {_value_text(part[leftover[0]].iloc[0])}" '
             "(pandas query; CLI --where), or make panels with facet (CLI --facet)")
     codes = scale.codes(part[scale.column])
-    refined = _refined_axes(part, spec, x, y)
-    ux, uy = np.unique(xs), np.unique(ys)
+    refined = _refined_axes(part, specs, x, y)
     if refined is not None:
         lattice, pair = refined
         coords = part[[COORDINATE_COLUMNS[a] for a in pair]].to_numpy(dtype=np.int64)
         _draw_refined(ax, coords, part["refine_level"].to_numpy(), lattice, pair, codes, scale)
         edges = tuple(functools.partial(_lattice_edge, lattice, a) for a in pair)
-    elif not leftover and not overlapping and len(part) >= 0.5 * ux.size * uy.size:
+        labels = part[boundary_column].to_numpy(dtype=object) if boundary_column else None
+    else:
+        grids = [_grid_values(specs, name, values) for name, values in ((x, xs), (y, ys))]
+        on_grid = all(grid is not None for grid in grids)
+        if on_grid:
+            (ux, xs), (uy, ys) = grids
+        else:  # no grid spec: the distinct values, if the points fill their grid
+            ux, uy = np.unique(xs), np.unique(ys)
+            on_grid = not overlapping and len(part) >= GRID_FILL * ux.size * uy.size
+        if leftover or not on_grid:
+            if boundary_column is not None:
+                raise ValueError(_no_neighbours(specs, x, y, leftover))
+            _draw_points(ax, xs, ys, codes, scale)
+            return set(leftover)
+        # Repeated points (the same case in two combined studies) are drawn once: the last.
+        last = ~pd.DataFrame({"x": xs, "y": ys}).duplicated(keep="last").to_numpy()
+        xs, ys, codes = xs[last], ys[last], codes[last]
         xe, ye = _draw_cells(ax, xs, ys, (ux, logs[0]), (uy, logs[1]), codes, scale)
         coords = np.stack([np.searchsorted(ux, xs), np.searchsorted(uy, ys)], axis=1)
         edges = tuple(functools.partial(_grid_edge, e) for e in (xe, ye))
-    else:
-        if boundary_column is not None:
-            raise ValueError("boundary: needs grid or refined data (neighbouring points); "
-                             "these points are scattered (random or Sobol' sampling)")
-        _draw_points(ax, xs, ys, codes, scale)
-        return set(leftover)
+        labels = (part[boundary_column].to_numpy(dtype=object)[last] if boundary_column
+                  else None)
     if boundary_column is not None:
-        _draw_boundary(ax, coords, part[boundary_column].to_numpy(dtype=object), edges)
+        _draw_boundary(ax, coords, labels, edges)
     return set(leftover)
 
 
-def _refined_axes(part: pd.DataFrame, spec: dict, x: str, y: str):
-    """``(Lattice, (axis of x, axis of y))`` for refined data over two refined axes, else None."""
+def _grid_values(specs: list, column: str, values: np.ndarray):
+    """Grid values of ``column`` over the studies' grids, and ``values`` snapped onto them.
+
+    The sorted union of the values the grid studies sampled ``column`` at, so that cells keep
+    their grid size and neighbours stay neighbours whatever subset is drawn. None if a study
+    is not a grid, does not sample ``column`` on its own axis, or ``values`` are off the grid.
+    """
+    from .study.sampling import axis_values
+
+    if not specs or any(spec.get("sampling", {}).get("method") != "grid" for spec in specs):
+        return None
+    grids = []
+    for spec in specs:
+        axis = spec.get("parameters", {}).get(column)
+        if not (isinstance(axis, list) or (isinstance(axis, dict) and "n" in axis)):
+            return None
+        grids.append(np.asarray(axis_values(axis), dtype=float))
+    grid = np.unique(np.concatenate(grids))
+    if grid.size == 0 or not np.all(np.isfinite(values)):
+        return None
+    nearest = np.clip(np.searchsorted(grid, values), 1, max(grid.size - 1, 1))
+    below = grid[nearest - 1]
+    above = grid[np.minimum(nearest, grid.size - 1)]
+    snapped = np.where(np.abs(values - below) <= np.abs(above - values), below, above)
+    if not np.allclose(snapped, values, rtol=GRID_SNAP_RTOL, atol=0.0):
+        return None  # values the grids do not hold
+    return grid, snapped
+
+
+def _no_neighbours(specs: list, x: str, y: str, leftover) -> str:
+    """Why ``boundary`` cannot be drawn: which data have no neighbouring points."""
+    methods = {spec.get("sampling", {}).get("method") for spec in specs}
+    if leftover:
+        why = (f"besides x = {x} and y = {y}, other parameters vary ({', '.join(leftover)}); "
+               "select one value of each (pandas query; CLI --where) or facet over it")
+    elif methods and methods <= {"random", "sobol"}:
+        why = "these points are scattered (random or Sobol' sampling)"
+    elif "refine" in methods:
+        axes = sorted({a for spec in specs for a in spec.get("sampling", {}).get("axes", [])})
+        why = (f"refined data have neighbours over the refined axes only ({', '.join(axes)}, "
+               "of one study); plot x and y among them")
+    else:
+        why = (f"these points do not lie on a grid of their {x} and {y} values (less than "
+               f"{GRID_FILL:.0%} of it is filled)")
+    return f"boundary: needs grid or refined data (neighbouring points); {why}"
+
+
+def _refined_axes(part: pd.DataFrame, specs: list, x: str, y: str):
+    """``(Lattice, (axis of x, axis of y))`` for refined data over two refined axes, else None.
+
+    Only for the data of one study: the lattices of two refinements need not match.
+    """
+    if len(specs) != 1 and any(spec != specs[0] for spec in specs):
+        return None
+    spec = specs[0] if specs else {}
     sampling = spec.get("sampling", {})
     axes = sampling.get("axes", [])
     if sampling.get("method") != "refine" or x not in axes or y not in axes:
@@ -452,6 +557,25 @@ def _draw_boundary(ax, coords: np.ndarray, labels: np.ndarray, edges) -> None:
     ax.add_collection(LineCollection(segments, **BOUNDARY_STYLE), autolim=False)
 
 
+def _readable_log_ticks(axis, low: float, high: float) -> None:
+    """Plain tick labels (0.2, 0.5, 1) on a log axis spanning less than LOG_DECADES decades.
+
+    Matplotlib labels such an axis with few or no decades and minor labels like
+    ``2x10^-1``; there, ticks at 1, 2, 5 per decade (or nice linear steps below one decade)
+    with ``%g`` labels read better.
+    """
+    from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
+
+    if not (low > 0 and high > low) or math.log10(high / low) >= LOG_DECADES:
+        return
+    if math.log10(high / low) >= 1.0:
+        axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    else:
+        axis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10]))
+    axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
 def _single(color):
     from matplotlib.colors import ListedColormap
 
@@ -472,9 +596,10 @@ def _draw_points(ax, xs, ys, codes, scale: _ColorScale) -> None:
 
 def _title_lines(df: pd.DataFrame, exclude, projected: list[str]) -> list[list[str]]:
     """Study name, the parameters held fixed, and what points are projected over."""
-    spec = df.attrs.get("spec") or {}
-    name = spec.get("study", {}).get("name")
-    if spec.get("study", {}).get("dim") == 2:
+    specs = specs_of(df)
+    names = list(dict.fromkeys(spec.get("study", {}).get("name") for spec in specs))
+    name = " + ".join(str(n) for n in names if n)
+    if specs and all(spec.get("study", {}).get("dim") == 2 for spec in specs):
         exclude = (*exclude, "phi0_deg", "psi0_deg")  # always 0 in 2-D
     fixed = [f"{label(p)} = {_value_text(df[p].dropna().iloc[0])}" for p in PARAMETERS
              if p in df.columns and p not in exclude and df[p].nunique(dropna=True) == 1]
@@ -501,8 +626,11 @@ def _wrapped(lines: list[list[str]], width: int) -> str:
     return "\n".join(out)
 
 
-def save_study_plot(out, plot: dict) -> Path:
+def save_study_plot(out, plot: dict, errors: str = "warn") -> Path | None:
     """Draw the phase diagram of a study's ``[plot]`` section and save it.
+
+    Called once a study has finished: a section that cannot be drawn (say, its ``where``
+    matches no case) must not turn the finished study into a failure, so by default it warns.
 
     Parameters
     ----------
@@ -510,24 +638,127 @@ def save_study_plot(out, plot: dict) -> Path:
         The study's output directory.
     plot : dict
         The validated ``[plot]`` section (x, y, color, where, facet, file; boundary if set).
+    errors : str
+        ``"warn"`` (default): a section that cannot be drawn issues a :class:`PlotWarning`
+        naming the reason and returns None; ``"raise"``: raise the ValueError.
 
     Returns
     -------
-    pathlib.Path
-        The image written: ``plot["file"]``, relative to ``out`` unless absolute.
+    pathlib.Path or None
+        The image written (:func:`study_plot_path`), or None after a warning.
     """
     from .study import load
 
+    if errors not in ("warn", "raise"):
+        raise ValueError(f"errors: expected 'warn' or 'raise', got {errors!r}")
     out = Path(out)
-    df = load(out)
-    if plot["where"]:
-        df = df.query(plot["where"])
-        if df.empty:
-            raise ValueError(f"plot.where: no case matches {plot['where']!r}")
-    fig = phase_diagram(df, plot["x"], plot["y"], color=plot["color"], facet=plot["facet"],
-                        boundary=plot.get("boundary", False))
-    path = Path(plot["file"])
-    path = path if path.is_absolute() else out / path
+    try:
+        df = load(out)
+        if plot["where"]:
+            df = query_cases(df, plot["where"], "plot.where")
+        fig = phase_diagram(df, plot["x"], plot["y"], color=plot["color"],
+                            facet=plot["facet"], boundary=plot.get("boundary", False))
+    except ValueError as exc:
+        if errors == "raise":
+            raise
+        message = str(exc) if str(exc).startswith("plot.") else f"plot: {exc}"
+        warnings.warn(f"{message} (the study is complete; draw it with softparticles plot "
+                      f"{out})", PlotWarning, stacklevel=2)
+        return None
+    path = study_plot_path(out, plot)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=150)
     return path
+
+
+def study_plot_path(out, plot: dict) -> Path:
+    """Where a ``[plot]`` section's image goes: ``plot["file"]``, relative to ``out``."""
+    path = Path(plot["file"])
+    return path if path.is_absolute() else Path(out) / path
+
+
+def query_cases(df: pd.DataFrame, where: str, name: str = "where") -> pd.DataFrame:
+    """``df.query(where)``; errors and an empty selection as ValueError naming ``name``.
+
+    A misspelt column gets the closest name ("did you mean ...").
+    """
+    try:
+        selected = df.query(where)
+    except Exception as exc:  # pandas raises SyntaxError, NameError, TypeError, ...
+        hint = ""
+        missing = getattr(exc, "args", [""])[0]
+        if isinstance(missing, str) and missing.startswith("name '"):
+            close = difflib.get_close_matches(missing.split("'")[1], map(str, df.columns), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(f"{name}: {type(exc).__name__}: {exc}{hint}") from None
+    if selected.empty and not df.empty:
+        raise ValueError(f"{name}: no case matches {where!r}")
+    return selected
+
+
+def check_plot_section(spec: dict) -> None:
+    """Refuse, before a study runs, a ``[plot]`` section that could not be drawn after it.
+
+    Checks what the spec alone decides: x and y numeric columns, facet other than x and y,
+    ``where`` a valid query of the study's columns, ``boundary`` only for data with
+    neighbours (grid or refined), and on a grid without ``where`` no other parameter varying
+    that would need a facet. What depends on the results (a ``where`` matching no case) is
+    left to :func:`save_study_plot`, which then warns.
+
+    Raises
+    ------
+    ValueError
+        Naming the field, e.g. ``plot.y: column 'regime' is not numeric``.
+    """
+    from .study import sink
+
+    plot = spec.get("plot")
+    if plot is None:
+        return
+    columns = sink.columns_of(spec)
+    dtypes = {name: dtype for name, dtype, *_ in columns}
+    for key in ("x", "y", "color", "facet"):
+        value = plot.get(key)
+        if value is not None and value not in dtypes:
+            close = difflib.get_close_matches(value, list(dtypes), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"plot.{key}: unknown column {value!r}{hint}")
+    for key in ("x", "y"):
+        if dtypes[plot[key]] not in ("int64", "float64"):
+            raise ValueError(f"plot.{key}: column {plot[key]!r} is not numeric")
+    if plot.get("facet") in (plot["x"], plot["y"]):
+        raise ValueError(f"plot.facet: must differ from x and y, got {plot['facet']!r}")
+    if plot.get("where"):
+        empty = sink.schema_of(spec).empty_table().to_pandas()
+        query_cases(empty, plot["where"], "plot.where")
+    method = spec["sampling"]["method"]
+    if plot.get("boundary"):
+        if method in ("random", "sobol"):
+            raise ValueError(f"plot.boundary: needs grid or refined data (neighbouring "
+                             f"points); a {method} study's points are scattered")
+        refined = spec["sampling"].get("axes", [])
+        if method == "refine" and not {plot["x"], plot["y"]} <= set(refined):
+            raise ValueError(f"plot.boundary: refined data have neighbours over the refined "
+                             f"axes only ({', '.join(refined)}); choose x and y among them")
+    if method == "grid" and not plot.get("where"):
+        _check_grid_slice(spec, plot)
+
+
+def _check_grid_slice(spec: dict, plot: dict) -> None:
+    """On a grid, parameters other than x, y, facet must be fixed (or one auto facet)."""
+    from .study.sampling import grid_shape
+    from .study.spec import NUMERIC_AXES
+
+    lengths = dict(zip((*NUMERIC_AXES[spec["study"]["dim"]], "flow"), grid_shape(spec),
+                       strict=True))
+    used = {plot["x"], plot["y"], plot.get("facet")}
+    if used & {"flow", "lam"}:  # the flow axis sets both
+        used |= {"flow"}
+    leftover = [name for name, n in lengths.items() if n > 1 and name not in used]
+    if not leftover or (plot.get("facet") is None and len(leftover) == 1
+                        and lengths[leftover[0]] <= AUTO_FACET_MAX):
+        return
+    varied = ", ".join(f"{name} ({lengths[name]} values)" for name in leftover)
+    raise ValueError(f"plot.where: besides x = {plot['x']} and y = {plot['y']}, other "
+                     f"parameters vary: {varied}; select one value of each with where (e.g. "
+                     f"where = \"{leftover[0]} == ...\") or facet over one")
