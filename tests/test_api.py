@@ -65,6 +65,29 @@ def test_orientation_by_angles_equals_matrix():
     assert a.psi.iloc[0] == pytest.approx(-0.2)
 
 
+def test_orientation_deg_is_orientation_in_degrees():
+    a = simulate(0.3, axes=(2, 1, 0.5), orientation_deg=(30.0, 10.0, -5.0), t_end=1.0, n_out=3)
+    b = simulate(0.3, axes=(2, 1, 0.5), orientation=np.radians([30.0, 10.0, -5.0]), t_end=1.0,
+                 n_out=3)
+    pd.testing.assert_frame_equal(a, b)
+    assert a.theta.iloc[0] == pytest.approx(math.radians(30.0))
+    two = simulate(0.3, dim=2, axes=(2, 1), orientation_deg=45.0, t_end=1.0, n_out=2)
+    assert two.theta.iloc[0] == pytest.approx(math.pi / 4)
+
+
+def test_radian_angles_beyond_two_pi_warn_that_they_look_like_degrees():
+    from softparticles import AngleUnitWarning
+
+    assert issubclass(AngleUnitWarning, UserWarning)
+    with pytest.warns(AngleUnitWarning, match=r"orientation_deg=\[30\.0, 10\.0, 0\.0\]"):
+        simulate(0.3, axes=(2, 1, 0.5), orientation=(30, 10, 0), t_end=0.1, n_out=2)
+    with pytest.warns(AngleUnitWarning):
+        simulate(0.3, dim=2, axes=(2, 1), orientation=-7.0, t_end=0.1, n_out=2)
+    # within one turn, and rotation matrices, are taken as given (warnings are errors here)
+    simulate(0.3, axes=(2, 1, 0.5), orientation=(6.0, -1.0, 3.0), t_end=0.1, n_out=2)
+    simulate(0.3, axes=(2, 1, 0.5), orientation_deg=(300.0, 0.0, 0.0), t_end=0.1, n_out=2)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "name"),
     [
@@ -94,6 +117,11 @@ def test_orientation_by_angles_equals_matrix():
         ({"shape_tensors": "exact"}, "shape_tensors"),
         ({"tau0": [[1, 2, 0], [0, 1, 0], [0, 0, 1]]}, "tau0"),
         ({"max_steps": 0}, "max_steps"),
+        ({"orientation": 0.1, "orientation_deg": 10.0}, "orientation_deg"),
+        ({"orientation_deg": "north"}, "orientation_deg"),
+        ({"orientation_deg": np.eye(3)}, "orientation_deg"),
+        ({"orientation_deg": (10.0, 20.0, 30.0, 40.0)}, "orientation_deg"),
+        ({"orientation_deg": (10.0, 20.0), "dim": 2}, "orientation_deg"),
     ],
 )
 def test_bad_input_names_the_argument(kwargs, name):
@@ -156,3 +184,23 @@ def test_console_script_runs():
                           capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.count("\n") == 3
+
+
+def test_dir_lists_the_public_names_for_tab_completion():
+    import softparticles
+
+    names = dir(softparticles)
+    assert {"simulate", "run_study", "load", "steady_state_curve", "ContinuationError",
+            "combine", "__version__"} <= set(names)
+    assert set(softparticles.__all__) <= set(names)
+    for name in softparticles.__all__:
+        assert getattr(softparticles, name) is not None, name
+
+
+def test_continuation_error_is_exported_at_top_level():
+    import softparticles
+    from softparticles.steady import ContinuationError
+
+    assert softparticles.ContinuationError is ContinuationError
+    with pytest.raises(softparticles.ContinuationError):
+        softparticles.steady_state(0.3, flow="planar_extension")

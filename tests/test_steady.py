@@ -17,6 +17,7 @@ from softparticles.roscoe import (
 )
 from softparticles.steady import (
     ContinuationError,
+    SteadyBranchWarning,
     SteadyState,
     neutral_G,
     steady_state,
@@ -65,7 +66,8 @@ def test_2d_planar_extension_closed_form_and_critical_G():
     # With theta = 0, D^p = 0 needs P tau = D0: (1 - omega)/(1 + omega) = 2G, so the steady
     # state exists only for G < 1/2 (the particle stretches without bound beyond).
     G = np.array([0.05, 0.2, 0.4, 0.45, 0.6, 0.8])
-    curve = steady_state_curve(G, flow="planar_extension", dim=2)
+    with pytest.warns(SteadyBranchWarning, match=r"branch ends near G = 0\.5"):
+        curve = steady_state_curve(G, flow="planar_extension", dim=2)
     ok = curve.converged.to_numpy()
     assert ok.tolist() == [True, True, True, True, False, False]
     np.testing.assert_allclose(curve.omega1[ok], (1 - 2 * G[ok]) / (1 + 2 * G[ok]), rtol=1e-10)
@@ -175,7 +177,8 @@ def test_3d_other_flows_agree_with_integration(flow, lam, G, t_end):
 def test_3d_planar_extension_has_a_fold():
     # Steady states end at a fold near G = 0.26605 (found by continuation); above it the
     # particle stretches without bound (checked by integration at G = 0.3).
-    curve = steady_state_curve([0.1, 0.2, 0.26, 0.28, 0.3], flow="planar_extension")
+    with pytest.warns(SteadyBranchWarning, match=r"ends near G = 0\.266"):
+        curve = steady_state_curve([0.1, 0.2, 0.26, 0.28, 0.3], flow="planar_extension")
     assert curve.converged.tolist() == [True, True, True, False, False]
     assert 0.2660 < curve.attrs["G_reached"] < 0.2661
     df = simulate(0.3, flow="planar_extension", t_end=15.0, n_out=4)
@@ -271,3 +274,22 @@ def test_errors():
         steady_state_curve([0.1, -0.2])
     with pytest.raises(ValueError, match=r"^bracket:"):
         neutral_G(bracket=(0.1, 0.5))
+
+
+def test_a_curve_past_the_end_of_the_branch_says_where_it_ends():
+    # The README's example: in 3-D planar extension the branch ends at a fold near G = 0.266.
+    with pytest.warns(SteadyBranchWarning) as caught:
+        curve = steady_state_curve([0.1, 0.5, 1.0, 2.0], flow="planar_extension")
+    message = str(caught[0].message)
+    assert f"ends near G = {curve.attrs['G_reached']:.6g}" in message
+    assert "3 row(s) from G = 0.5 on are NaN" in message
+    assert curve.converged.tolist() == [True, False, False, False]
+
+
+def test_a_curve_on_the_branch_does_not_warn():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        curve = steady_state_curve([0.1, 0.3], flow="planar_extension", dim=2)
+    assert curve.converged.all()

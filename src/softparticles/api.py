@@ -18,6 +18,10 @@ class IntegrationWarning(UserWarning):
     """The integration stopped before ``t_end`` (see ``DataFrame.attrs['status']``)."""
 
 
+class AngleUnitWarning(UserWarning):
+    """Orientation angles in radians larger than 2 pi: probably degrees meant as radians."""
+
+
 def initial_state(dim, axes, frame, tau0=None):
     """Initial ODE state ``(Psi, tau)`` and labelled log squared axes for the kernels.
 
@@ -57,6 +61,7 @@ def simulate(
     lam=None,
     axes=None,
     orientation=None,
+    orientation_deg=None,
     t_end=50.0,
     t_eval=None,
     n_out=501,
@@ -89,7 +94,11 @@ def simulate(
     orientation : array_like, optional
         Initial directions of axes a, b, c as the columns of a rotation matrix, or angles
         ``(theta, phi, psi)`` in radians with ``R = Rz(theta) Ry(-phi) Rx(psi)`` (``theta`` only
-        in 2-D).
+        in 2-D). Angles beyond 2 pi in magnitude warn (:class:`AngleUnitWarning`): they are
+        most likely degrees, which ``orientation_deg`` takes.
+    orientation_deg : array_like, optional
+        The same angles ``(theta, phi, psi)`` in degrees, as on the command line and in study
+        files; give ``orientation`` or ``orientation_deg``, not both.
     t_end : float
         Final time (units of 1/rate).
     t_eval : array_like, optional
@@ -135,7 +144,7 @@ def simulate(
     G = checks.positive_float(G, "G")
     l0 = resolve_flow(flow, lam, velocity_gradient, dim)
     axes = checks.semi_axes(np.ones(dim) if axes is None else axes, dim)
-    frame = checks.orientation(orientation, dim)
+    frame = _initial_frame(orientation, orientation_deg, dim)
     t_end = checks.positive_float(t_end, "t_end")
     rtol = checks.positive_float(rtol, "rtol")
     atol = checks.positive_float(atol, "atol")
@@ -206,6 +215,35 @@ def simulate(
             stacklevel=2,
         )
     return df
+
+
+def _initial_frame(orientation, orientation_deg, dim: int) -> np.ndarray:
+    """The initial frame from ``orientation`` (radians or a matrix) or ``orientation_deg``."""
+    if orientation_deg is not None:
+        if orientation is not None:
+            raise ValueError("orientation_deg: give orientation (radians, or a rotation "
+                             "matrix) or orientation_deg (degrees), not both")
+        try:
+            degrees = np.asarray(orientation_deg, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"orientation_deg: expected angles theta[, phi, psi] in degrees, "
+                             f"got {orientation_deg!r}") from None
+        if degrees.ndim > 1:
+            raise ValueError("orientation_deg: expected angles theta[, phi, psi] in degrees; "
+                             "give a rotation matrix as orientation")
+        return checks.orientation(np.radians(degrees), dim, "orientation_deg")
+    if orientation is not None:
+        try:
+            angles = np.asarray(orientation, dtype=float)
+        except (TypeError, ValueError):
+            angles = None  # checks.orientation names the problem
+        if (angles is not None and angles.ndim <= 1
+                and np.any(np.abs(angles[np.isfinite(angles)]) > 2.0 * math.pi)):
+            warnings.warn(
+                f"orientation: angles {angles.tolist()} are in radians and exceed 2 pi in "
+                f"magnitude; if they are degrees, pass orientation_deg={angles.tolist()}",
+                AngleUnitWarning, stacklevel=3)
+    return checks.orientation(orientation, dim)
 
 
 def trajectory_frame(dim, l0, t, y, frame, mu, xi, theta):

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -53,7 +54,8 @@ from . import checks
 from .flows import resolve_flow
 from .tensors import shape_tensors
 
-__all__ = ["ContinuationError", "SteadyState", "neutral_G", "steady_state", "steady_state_curve"]
+__all__ = ["ContinuationError", "SteadyBranchWarning", "SteadyState", "neutral_G", "steady_state",
+           "steady_state_curve"]
 
 #: Central-difference step of the Jacobian (in log omega and theta).
 FD_STEP = 1e-6
@@ -87,6 +89,10 @@ class ContinuationError(RuntimeError):
     def __init__(self, message: str, G_reached: float):
         super().__init__(message)
         self.G_reached = G_reached
+
+
+class SteadyBranchWarning(UserWarning):
+    """:func:`steady_state_curve` found no steady state from some G on (NaN rows from there)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -564,7 +570,8 @@ def steady_state_curve(G_values, flow="shear", dim=3, lam=None, velocity_gradien
     The first G is solved as by :func:`steady_state` (with ``guess`` if given); every further
     G is reached from the previous solution (secant predictor in log G, intermediate steps
     inserted and halved where Newton fails). Where no steady state is found, that G and all
-    later ones get NaN and ``converged = False`` (e.g. in extension above a critical G).
+    later ones get NaN and ``converged = False`` (e.g. in extension above a critical G), with a
+    :class:`SteadyBranchWarning` saying where the branch ends.
 
     Parameters
     ----------
@@ -616,12 +623,29 @@ def steady_state_curve(G_values, flow="shear", dim=3, lam=None, velocity_gradien
                 continue
         rows.append({"converged": False, **{k: math.nan for k in SCALAR_FIELDS}, "G": float(g)})
     df = pd.DataFrame(rows, columns=["converged", *SCALAR_FIELDS])
+    if failure is not None:
+        _warn_branch_end(df, G_reached)
     df.attrs.update(
         dim=dim, velocity_gradient=l0.tolist(),
         G_last_found=float(cur.G) if cur is not None else math.nan, failure=failure,
         G_reached=float(G_reached),
     )
     return df
+
+
+def _warn_branch_end(df: pd.DataFrame, G_reached: float) -> None:
+    """Warn that the rows from the first G without a steady state on are NaN."""
+    missing = df.G[~df.converged.to_numpy()]
+    first = float(missing.iloc[0])
+    if df.converged.any():
+        where = (f"the steady branch ends near G = {G_reached:.6g} (the largest G the "
+                 f"continuation solved; the last requested G solved is "
+                 f"{float(df.G[df.converged].iloc[-1]):.6g})")
+    else:
+        where = f"no steady state was found at the first G = {first:.6g}"
+    warnings.warn(f"steady_state_curve: {where}. The {len(missing)} row(s) from G = "
+                  f"{first:.6g} on are NaN with converged = False (the reason is in "
+                  "attrs['failure'])", SteadyBranchWarning, stacklevel=3)
 
 
 def neutral_G(dim=3, flow="shear", lam=None, bracket=(0.5, 1.5), n_scan=21, xtol=1e-13,
