@@ -115,7 +115,9 @@ def phase_diagram(df: pd.DataFrame, x: str, y: str, color: str = "regime", logx=
         Numeric columns for the axes, usually parameters (``"G"``, ``"aspect_b"``, ...).
     color : str
         Column shown as colour: ``"regime"`` (fixed colour per regime), another label column
-        (discrete colours), or a numeric one (colour map; NaN in light grey).
+        (discrete colours), or a numeric one (colour map; NaN in light grey). A numeric
+        column of both signs, or one of :data:`SIGNED_COLUMNS`, gets the diverging map
+        :data:`DIVERGING_CMAP` with limits symmetric about 0 (white at 0).
     logx, logy : bool, optional
         Log axis; by default when the study sampled the column on a ``log`` range (from
         ``df.attrs["spec"]``) or its values are positive and span more than two decades.
