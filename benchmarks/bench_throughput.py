@@ -25,12 +25,9 @@ import numba
 import numpy as np
 import pandas as pd
 
-from softparticles.engine import (
-    CLASSIFICATION_DEFAULTS,
-    INTEGRATION_DEFAULTS,
-    evaluate_chunk,
-)
 from softparticles.flows import named_velocity_gradient
+from softparticles.settings import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS
+from softparticles.study.evaluate import evaluate_chunk
 
 OUTPUT = Path(__file__).resolve().parent / "output"
 

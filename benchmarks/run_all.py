@@ -191,7 +191,7 @@ def geometries(cases, dim):
 
 def no_early_stop():
     """The engine's classification defaults with early termination off."""
-    from softparticles.engine import CLASSIFICATION_DEFAULTS
+    from softparticles.settings import CLASSIFICATION_DEFAULTS
 
     return {**CLASSIFICATION_DEFAULTS, "early_stop": False}
 
@@ -367,14 +367,14 @@ ENGINE = "softparticles engine"
 def engine_variants():
     """The engine configurations of the work-precision runs: name -> integration changes.
 
-    The defaults always; where the engine offers a choice of stepper (``engine.METHODS``),
+    The defaults always; where the engine offers a choice of stepper (``settings.METHODS``),
     also every stepper other than the default on its own (for every case).
     """
-    from softparticles import engine
+    from softparticles import settings
 
     variants = {ENGINE: {}}
-    default = engine.INTEGRATION_DEFAULTS.get("method")
-    for method in getattr(engine, "METHODS", ()):
+    default = settings.INTEGRATION_DEFAULTS.get("method")
+    for method in getattr(settings, "METHODS", ()):
         if method not in (default, "auto"):
             variants[f"{ENGINE}, method={method}"] = {"method": method}
     return variants
@@ -399,7 +399,8 @@ def work_precision(dim, plan, naive):
     import baselines
     import bench_throughput as bt
 
-    from softparticles.engine import CLASSIFICATION_DEFAULTS, evaluate_chunk
+    from softparticles.settings import CLASSIFICATION_DEFAULTS
+    from softparticles.study.evaluate import evaluate_chunk
 
     cases = wp_sample(dim, plan.wp_cases)
     geoms = geometries(cases, dim)
@@ -546,7 +547,8 @@ STUDY_CHILD = """
 import json, sys, time
 t0 = time.perf_counter()
 from softparticles import simulate
-from softparticles.engine import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS, evaluate_chunk
+from softparticles.settings import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS
+from softparticles.study.evaluate import evaluate_chunk
 sys.path.insert(0, {bench_dir!r})
 from bench_throughput import workload
 t1 = time.perf_counter()
@@ -771,7 +773,7 @@ def equal_accuracy(wp, group):
 
 def render_header(plan, load_start, load_end, elapsed, warnings):
     """Machine, versions, work tree and engine settings."""
-    from softparticles.engine import INTEGRATION_DEFAULTS
+    from softparticles.settings import INTEGRATION_DEFAULTS
 
     cpu = cpu_info()
     flag = " --quick" if plan.name == "quick" else ""

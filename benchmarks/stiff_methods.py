@@ -345,7 +345,8 @@ def run_engine(cases, t_end, rtol, repeat, replicate=4):
     import pandas as pd
     from _common import time_min
 
-    from softparticles.engine import CLASSIFICATION_DEFAULTS, evaluate_chunk
+    from softparticles.settings import CLASSIFICATION_DEFAULTS
+    from softparticles.study.evaluate import evaluate_chunk
 
     integration = bt.integration_settings(2, t_end=t_end, rtol=rtol, atol=rtol * 1e-3,
                                           method="dop853")

@@ -31,8 +31,8 @@ from pathlib import Path
 import numpy as np
 
 import softparticles
-from softparticles import engine
 from softparticles.backends.local import format_duration
+from softparticles.study import evaluate as evaluation
 from softparticles.study import load, read_spec, sampling
 from softparticles.study.refine import (
     COORDINATE_COLUMNS,
@@ -86,7 +86,7 @@ def study_files(quick: bool) -> tuple[dict, dict, int]:
 def warm_up(raw: dict) -> None:
     """Evaluate one case, untimed: loads the compiled kernels (or compiles them once)."""
     spec = read_spec(raw)[0]
-    engine.evaluate_chunk(sampling.cases(spec, 0, 1), 2, spec["integration"],
+    evaluation.evaluate_chunk(sampling.cases(spec, 0, 1), 2, spec["integration"],
                           spec["classification"])
 
 

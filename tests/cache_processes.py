@@ -98,7 +98,7 @@ def simulate_all(steppers, dims=(2, 3)):
 def study(out: str, scheduler: str | None = None, interrupt_after: int | None = None):
     """Run DASK_STUDY into ``out``; with ``interrupt_after``, Ctrl-C after that many chunks."""
     import softparticles as sp
-    from softparticles import engine
+    from softparticles.study import evaluate as engine
 
     if interrupt_after is not None:
         real, calls = engine.evaluate_chunk, []

@@ -1,11 +1,12 @@
-"""A fast stand-in for ``engine.evaluate_chunk``: deterministic summary rows, no numba."""
+"""A fast stand-in for ``study.evaluate.evaluate_chunk``: deterministic summary rows, no numba."""
 
 import copy
 
 import numpy as np
 import pandas as pd
 
-from softparticles.engine import SUMMARY_COLUMNS, stiff_threshold
+from softparticles.settings import stiff_threshold
+from softparticles.study.schema import SUMMARY_COLUMNS
 
 CALLS = []  # (first case_id, number of cases) of every call, for tests that count calls
 

@@ -21,11 +21,11 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 import softparticles  # noqa: E402
-from softparticles import engine  # noqa: E402
 from softparticles.backends import dask as dask_backend  # noqa: E402
 from softparticles.backends.dask import parse_scheduler, run_dask, worker_threads  # noqa: E402
 from softparticles.backends.local import run_local  # noqa: E402
 from softparticles.cli import main  # noqa: E402
+from softparticles.study import evaluate as evaluation  # noqa: E402
 from softparticles.study import read_spec, sink  # noqa: E402
 from study_fakes import TINY_STUDY, InterruptOnCall, fake_evaluate  # noqa: E402
 
@@ -194,7 +194,7 @@ def test_parse_scheduler_refuses(text):
 def test_cli_bad_scheduler_exits_2_before_any_work(tmp_path, monkeypatch, capsys, argv,
                                                    message):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(engine, "evaluate_chunk", no_kernel)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", no_kernel)
     (tmp_path / "study.toml").write_text(STUDY_TOML)
     with pytest.raises(SystemExit) as info:
         main(["run", "study.toml", *argv])
@@ -326,7 +326,7 @@ def test_real_kernel_gives_the_same_dataset(cluster, tmp_path):
 
 def test_cli_run_on_a_scheduler(cluster, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(engine, "evaluate_chunk", fake_evaluate)  # looked up on the client
+    monkeypatch.setattr(evaluation, "evaluate_chunk", fake_evaluate)  # looked up on the client
     (tmp_path / "study.toml").write_text(STUDY_TOML)
     assert main(["run", "study.toml", "--out", "local", "--no-progress"]) == 0
     assert main(["run", "study.toml", "--scheduler", cluster.scheduler_address,
@@ -336,7 +336,7 @@ def test_cli_run_on_a_scheduler(cluster, tmp_path, monkeypatch, capsys):
 
 
 def test_run_study_with_a_scheduler(cluster, reference, tmp_path, monkeypatch):
-    monkeypatch.setattr(engine, "evaluate_chunk", fake_evaluate)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", fake_evaluate)
     out = softparticles.run_study(RAW, tmp_path / "out", scheduler=cluster.scheduler_address,
                                   progress=False)
     assert_identical(out, reference)
@@ -347,7 +347,7 @@ def test_run_study_with_a_scheduler(cluster, reference, tmp_path, monkeypatch):
 def test_cli_local_cluster(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     evaluate, markers = recorder(tmp_path)
-    monkeypatch.setattr(engine, "evaluate_chunk", evaluate)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", evaluate)
     (tmp_path / "study.toml").write_text(STUDY_TOML)
     assert main(["run", "study.toml", "--scheduler", "local:1", "--no-progress"]) == 0
     assert "48 cases in" in capsys.readouterr().out

@@ -7,9 +7,10 @@ import pandas as pd
 import pytest
 
 import study_fakes
-from softparticles import engine, run_study
+from softparticles import run_study
 from softparticles.backends.local import run_local
 from softparticles.cli import main
+from softparticles.study import evaluate as evaluation
 from softparticles.study import info, load, read_spec, sampling, sink
 from softparticles.study import spec as spec_module
 from softparticles.study.refine import (
@@ -422,7 +423,7 @@ def test_cli_plot_boundary_and_plot_section(reference, tmp_path, monkeypatch, ca
     assert main(["plot", str(reference["out"]), "--x", "G", "--y", "aspect_b", "--boundary",
                  "-o", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    monkeypatch.setattr(engine, "evaluate_chunk", regime_evaluate)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", regime_evaluate)
     out = run_study(with_changes({"plot": {"x": "G", "y": "aspect_b", "boundary": True}}),
                     out=tmp_path / "study", progress=False)
     assert (out / "_phase.png").stat().st_size > 1000
@@ -442,13 +443,13 @@ def test_real_model_boundary_matches_a_full_grid():
     plan, results = Refinement(spec), []
     while not plan.finished:
         cases = plan.lattice.cases(plan.case_ids())
-        results.append(engine.evaluate_chunk(cases, 2, spec["integration"],
+        results.append(evaluation.evaluate_chunk(cases, 2, spec["integration"],
                                              spec["classification"]).assign(
             **plan.lattice.lattice_columns(plan.case_ids())))
         plan.advance(results[-1])
     refined = pd.concat(results, ignore_index=True)
     grid_spec = read_spec(full_grid(raw, 9))[0]
-    grid = engine.evaluate_chunk(sampling.cases(grid_spec, 0, 81), 2, grid_spec["integration"],
+    grid = evaluation.evaluate_chunk(sampling.cases(grid_spec, 0, 81), 2, grid_spec["integration"],
                                  grid_spec["classification"])
     assert len(refined) < len(grid) == 81 and refined.case_id.is_unique
     shared = refined.merge(grid, on=["G", "aspect_b"], suffixes=("", "_grid"))

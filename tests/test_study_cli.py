@@ -3,8 +3,8 @@
 import pandas as pd
 import pytest
 
-from softparticles import engine
 from softparticles.cli import main
+from softparticles.study import evaluate as evaluation
 from study_fakes import InterruptOnCall, fake_evaluate
 
 STUDY = """
@@ -31,7 +31,7 @@ def no_kernel(*args, **kwargs):
 def study(tmp_path, monkeypatch):
     """A study file in a fresh working directory, with the fake evaluate injected."""
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(engine, "evaluate_chunk", fake_evaluate)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", fake_evaluate)
     path = tmp_path / "study.toml"
     path.write_text(STUDY)
     return path
@@ -72,11 +72,11 @@ def test_run_with_out_and_threads(study, tmp_path, capsys):
 
 
 def test_ctrl_c_exits_130_and_the_rerun_resumes(study, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(engine, "evaluate_chunk", InterruptOnCall(1))
+    monkeypatch.setattr(evaluation, "evaluate_chunk", InterruptOnCall(1))
     assert main(["run", str(study), "--no-progress"]) == 130
     assert "Run the same command again to resume" in capsys.readouterr().err
     calls = InterruptOnCall(-1)
-    monkeypatch.setattr(engine, "evaluate_chunk", calls)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", calls)
     assert main(["run", str(study), "--no-progress"]) == 0
     assert calls.calls == 2 and len(pd.read_parquet(tmp_path / "results")) == 48
 
@@ -90,14 +90,14 @@ def test_ctrl_c_exits_130_and_the_rerun_resumes(study, tmp_path, capsys, monkeyp
     (("dim = 2", "dim = = 2"), "invalid TOML"),
 ])
 def test_bad_study_files_exit_2_naming_the_field(study, capsys, monkeypatch, edit, message):
-    monkeypatch.setattr(engine, "evaluate_chunk", no_kernel)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", no_kernel)
     study.write_text(STUDY.replace(*edit))
     code, err = exit_code(["run", str(study)], capsys)
     assert code == 2 and message in err and str(study) in err
 
 
 def test_bad_run_arguments_exit_2(study, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(engine, "evaluate_chunk", no_kernel)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", no_kernel)
     code, err = exit_code(["run", "missing.toml"], capsys)
     assert code == 2 and "no such file" in err
     code, err = exit_code(["run", str(study), "--threads", "0"], capsys)

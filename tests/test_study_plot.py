@@ -3,7 +3,8 @@
 import pandas as pd
 import pytest
 
-from softparticles import engine, run_study
+from softparticles import run_study
+from softparticles.study import evaluate as evaluation
 from softparticles.study.spec import spec_hash, validate
 from study_fakes import fake_evaluate
 
@@ -39,7 +40,7 @@ def test_bad_plot_section_names_the_field(plot, message):
 
 
 def test_run_study_draws_the_phase_diagram(tmp_path, monkeypatch):
-    monkeypatch.setattr(engine, "evaluate_chunk", fake_evaluate)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", fake_evaluate)
     out = run_study({**BASE, "plot": {"x": "G", "y": "aspect_b"}}, out=tmp_path / "res",
                     progress=False)
     image = out / "_phase.png"

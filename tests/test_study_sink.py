@@ -11,8 +11,9 @@ import pytest
 import softparticles
 from softparticles.backends import local
 from softparticles.backends.local import run_local, validate_threads
-from softparticles.engine import REGIME_LABELS, STATUS_LABELS
+from softparticles.study import evaluate as evaluation
 from softparticles.study import info, load, read_spec, sink
+from softparticles.study.schema import REGIME_LABELS, STATUS_LABELS
 from softparticles.study.spec import canonical_json, spec_hash
 from study_fakes import TINY_STUDY, InterruptOnCall, fake_evaluate
 
@@ -166,7 +167,7 @@ def test_a_dataset_of_another_engine_revision_is_not_resumed(tmp_path, reference
         run(out, evaluate=InterruptOnCall(3))  # 3 of 5 chunks on disk
     manifest_path = out / "_manifest.json"
     manifest = json.loads(manifest_path.read_text())
-    assert manifest["engine_revision"] == softparticles.engine.ENGINE_REVISION
+    assert manifest["engine_revision"] == evaluation.ENGINE_REVISION
     del manifest["engine_revision"]  # as written before revisions were recorded
     manifest_path.write_text(json.dumps(manifest))
     with pytest.raises(ValueError, match=r"another revision of the engine.*--overwrite"):
@@ -243,7 +244,7 @@ def test_large_study_prints_size_and_estimate(capsys):
 
 
 def test_run_study_api(tmp_path, monkeypatch):
-    monkeypatch.setattr(softparticles.engine, "evaluate_chunk", fake_evaluate)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", fake_evaluate)
     out = softparticles.run_study(RAW, out=tmp_path / "api", progress=False)
     assert out == (tmp_path / "api").absolute() and len(load(out)) == 48
     monkeypatch.chdir(tmp_path)

@@ -8,14 +8,10 @@ import pandas as pd
 import pytest
 
 import study_fakes
-from softparticles.engine import (
-    CASE_COLUMNS,
-    CLASSIFICATION_DEFAULTS,
-    INTEGRATION_DEFAULTS,
-    STIFF_BELOW_G,
-)
+from softparticles.settings import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS, STIFF_BELOW_G
 from softparticles.study import sampling
 from softparticles.study import spec as spec_module
+from softparticles.study.schema import CASE_COLUMNS
 from softparticles.study.spec import (
     canonical_json,
     read_spec,

@@ -6,7 +6,7 @@ nothing: numba kernels are compiled (or loaded from the cache) on first use.
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 __all__ = [
     "__version__", "load", "neutral_G", "roscoe_steady_state", "run_study", "shape_tensors",
@@ -21,9 +21,9 @@ def __getattr__(name):
 
         return simulate
     if name in ("run_study", "load"):
-        from . import study
+        from . import study, workflow
 
-        return getattr(study, name)
+        return getattr(workflow if name == "run_study" else study, name)
     if name in ("steady_state", "steady_state_curve", "neutral_G"):
         from . import steady
 

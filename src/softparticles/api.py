@@ -117,7 +117,7 @@ def simulate(
         relaxation at small G) or ``"auto"``: rodas4 when ``G < stiff_below_G``, else dop853 —
         the same rule as the batch engine.
     stiff_below_G : float, optional
-        Threshold of ``"auto"``; by default ``softparticles.engine.STIFF_BELOW_G[dim]`` (0.01
+        Threshold of ``"auto"``; by default ``softparticles.settings.STIFF_BELOW_G[dim]`` (0.01
         in 2-D, 0.003 in 3-D: the measured break-even of RODAS4 and DOP853).
 
     Returns
@@ -127,9 +127,9 @@ def simulate(
         ``attrs`` holds ``status``, ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
         ``velocity_gradient``, ``method`` (the stepper used).
     """
-    from .engine import AUTO_EXPLICIT, METHODS, STEPPER_LABELS, stiff_threshold
     from .kernels.dopri5 import STATUS_NAMES
     from .kernels.trajectory import integrate_trajectory  # compiled on first use
+    from .settings import AUTO_EXPLICIT, METHODS, STEPPER_LABELS, stiff_threshold
 
     dim = checks.dimension(dim)
     G = checks.positive_float(G, "G")

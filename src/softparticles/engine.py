@@ -1,191 +1,34 @@
-"""One chunk of a parameter study through the batch kernel: cases in, summary rows out.
+"""Deprecated alias of the study engine's schema, settings and chunk evaluation.
 
-This is the seam between the study engine (spec, sampling, sinks, backends), which only ever
-calls :func:`evaluate_chunk`, and the compiled kernels.
+Kept so that code importing ``softparticles.engine`` keeps working; import from the modules
+that own these names instead:
+
+* :mod:`softparticles.study.schema` -- ``CASE_COLUMNS``, ``SUMMARY_COLUMNS``,
+  ``STATUS_LABELS``, ``REGIME_LABELS``;
+* :mod:`softparticles.study.evaluate` -- ``evaluate_chunk``, ``settings_vector``,
+  ``summary_frame``, ``ENGINE_REVISION``;
+* :mod:`softparticles.settings` -- ``INTEGRATION_DEFAULTS``, ``CLASSIFICATION_DEFAULTS``,
+  ``METHODS``, ``AUTO_EXPLICIT``, ``STIFF_BELOW_G``, ``STEPPER_LABELS``, ``stiff_threshold``.
+
+Replacing a name here (e.g. ``engine.evaluate_chunk`` in a test) does not reach the engine:
+patch the owning module.
 """
 
 from __future__ import annotations
 
-import numpy as np
-import pandas as pd
-
-#: Input columns a case table must have (one row per case), with units.
-CASE_COLUMNS = (
-    ("case_id", "int64", "", "stable index of the case in the study"),
-    ("G", "float64", "1", "viscous/elastic stress ratio mu_f rate / eta_s, eq. (2.13)"),
-    ("aspect_b", "float64", "1", "initial b/a (stress-free reference shape)"),
-    ("aspect_c", "float64", "1", "initial c/a (NaN in 2-D)"),
-    ("theta0_deg", "float64", "deg", "initial azimuth of axis a in the x1-x2 plane"),
-    ("phi0_deg", "float64", "deg", "initial elevation of axis a towards x3 (3-D)"),
-    ("psi0_deg", "float64", "deg", "initial roll of b, c about a (3-D)"),
-    ("flow", "string", "", "flow name, or 'matrix' for an explicit velocity gradient"),
-    ("lam", "float64", "1", "flow-type parameter of 'mixed' (NaN otherwise)"),
-    *((f"L0_{i}{j}", "float64", "1/time", f"velocity gradient du_{i}/dx_{j}")
-      for i in (1, 2, 3) for j in (1, 2, 3)),
+from .settings import (
+    AUTO_EXPLICIT,
+    CLASSIFICATION_DEFAULTS,
+    INTEGRATION_DEFAULTS,
+    METHODS,
+    STEPPER_LABELS,
+    STIFF_BELOW_G,
+    stiff_threshold,
 )
+from .study.evaluate import ENGINE_REVISION, evaluate_chunk, settings_vector, summary_frame
+from .study.schema import CASE_COLUMNS, REGIME_LABELS, STATUS_LABELS, SUMMARY_COLUMNS
 
-STATUS_LABELS = ("ok", "max_steps", "step_underflow", "non_finite")
-STEPPER_LABELS = ("dopri5", "rodas4", "dop853")  # kernels.dopri5.STEPPER_*
-REGIME_LABELS = ("steady", "trembling", "tumbling", "stretching", "undetermined", "failed")
-
-#: Summary columns added by :func:`evaluate_chunk`, with units and meaning.
-SUMMARY_COLUMNS = (
-    ("status", "string", "", "solver status: ok, max_steps, step_underflow, non_finite"),
-    ("regime", "string", "", "steady, trembling, tumbling, stretching, undetermined, failed"),
-    ("t_stop", "float64", "1/rate", "time the integration stopped (early or at t_end)"),
-    ("early_stop", "bool", "", "stopped before t_end because the regime was settled"),
-    ("settling_time", "float64", "1/rate",
-     "steady: time from which the state stayed steady; periodic: time of the first counted "
-     "event; NaN otherwise"),
-    ("period", "float64", "1/rate",
-     "tumbling: full turn (2 x half_period, comparable with Jeffery's 2 pi (r + 1/r)); "
-     "trembling: oscillation period of theta; NaN otherwise"),
-    ("half_period", "float64", "1/rate", "tumbling: mean time between half-turn events"),
-    ("n_half_turns", "int64", "", "half-turn events (theta crossing -pi/2 - k pi) after transient"),
-    ("n_oscillations", "int64", "", "maxima of theta counted after the transient"),
-    ("theta_mean", "float64", "rad", "mean of unwrapped theta over the analysis window"),
-    ("theta_amp", "float64", "rad", "half the peak-to-peak range of theta over the window"),
-    ("omega1_mean", "float64", "1", "mean b/a over the window"),
-    ("omega1_amp", "float64", "1", "half peak-to-peak of b/a over the window"),
-    ("omega2_mean", "float64", "1", "mean c/a over the window (NaN in 2-D)"),
-    ("omega2_amp", "float64", "1", "half peak-to-peak of c/a over the window (NaN in 2-D)"),
-    ("mu_int_mean", "float64", "1", "window average of the intrinsic viscosity, (4.18)/(5.6)"),
-    ("N1_mean", "float64", "1", "window average of the first normal stress difference (5.7)"),
-    ("N2_mean", "float64", "1", "window average of the second normal stress difference (5.7)"),
-    ("window_start", "float64", "1/rate", "start of the analysis window"),
-    ("theta_rate", "float64", "rad/time", "mean d theta/dt over the window (< 0: tumbling)"),
-    ("log_aspect_rate", "float64", "1/time", "mean d ln(a_max/a_min)/dt over the window"),
-    ("aspect_max", "float64", "1", "largest a_max/a_min reached"),
-    ("steady_residual", "float64", "1", "final max |dy/dt| / (1 + |y|) of the state"),
-    ("amp_ratio", "float64", "1", "last/previous theta oscillation amplitude (damping test)"),
-    ("mu_int_final", "float64", "1", "intrinsic viscosity at t_stop"),
-    ("N1_final", "float64", "1", "N1 at t_stop"),
-    ("N2_final", "float64", "1", "N2 at t_stop (NaN in 2-D)"),
-    ("omega1_final", "float64", "1", "b/a at t_stop"),
-    ("omega2_final", "float64", "1", "c/a at t_stop"),
-    ("theta_final", "float64", "rad", "azimuth of axis a at t_stop (unwrapped)"),
-    ("phi_final", "float64", "rad", "elevation of axis a at t_stop"),
-    ("psi_final", "float64", "rad", "roll of b, c about a at t_stop"),
-    ("tau_aa_final", "float64", "1", "extra stress tau_aa in the particle axes at t_stop"),
-    ("tau_bb_final", "float64", "1", "tau_bb in the particle axes at t_stop"),
-    ("tau_cc_final", "float64", "1", "tau_cc in the particle axes at t_stop (NaN in 2-D)"),
-    ("tau_ab_final", "float64", "1", "tau_ab in the particle axes at t_stop"),
-    ("tau_ac_final", "float64", "1", "tau_ac in the particle axes at t_stop (NaN in 2-D)"),
-    ("tau_bc_final", "float64", "1", "tau_bc in the particle axes at t_stop (NaN in 2-D)"),
-    ("n_steps", "int64", "", "accepted steps"),
-    ("n_rejected", "int64", "", "rejected steps"),
-    ("n_rhs", "int64", "", "right-hand-side evaluations"),
-    ("stepper", "string", "", "dop853, dopri5 or rodas4 (integration.method, stiff_below_G)"),
-)
-
-#: Integration settings and their defaults.
-INTEGRATION_DEFAULTS = {"t_end": 200.0, "rtol": 1e-6, "atol": 1e-9, "max_steps": 500_000,
-                        "h_max": float("inf"), "method": "auto", "stiff_below_G": None}
-#: Default of ``stiff_below_G`` (None) by dimension: about the measured break-even G of RODAS4
-#: and DOP853 at rtol 1e-6, which depends on the cases (README, "Steppers").
-STIFF_BELOW_G = {2: 0.01, 3: 0.003}
-#: Values of ``integration.method``: explicit Dormand-Prince 5(4), the Rosenbrock method RODAS4
-#: (L-stable, for the stiff stress relaxation at small G), "auto" = RODAS4 for the cases with
-#: ``G < stiff_below_G`` and :data:`AUTO_EXPLICIT` for the others, or explicit Dormand-Prince
-#: 8(5,3). The order matches the ``METHOD_*`` codes of ``kernels/batch.py``.
-METHODS = ("dopri5", "rodas4", "auto", "dop853")
-#: The explicit stepper of ``method = "auto"``.
-AUTO_EXPLICIT = "dop853"
-#: Raised whenever the engine's results for an unchanged study spec change (2: DOP853 as the
-#: explicit stepper of "auto", Simpson window means, turn-limited steps; 3: the 3-D right-hand
-#: side's frame changes reordered, 3-D results differ in rounding; 4: a process that loaded
-#: kernels other processes had compiled could run a case through another dimension's or
-#: stepper's kernel, so datasets of revision 3 may hold such rows). Stored in a study's
-#: manifest: a dataset of another revision is not resumed, so no dataset mixes two engines.
-ENGINE_REVISION = 4
-#: Classification settings and their defaults (documented in the README).
-CLASSIFICATION_DEFAULTS = {
-    "transient": 20.0,
-    "periods": 3,
-    "steady_tol": 1e-6,
-    "steady_hold": 10.0,
-    "max_aspect": 1e4,
-    "min_amplitude": 1e-5,
-    "early_stop": True,
-}
-
-
-def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classification: dict,
-                   threads: int | None = None) -> pd.DataFrame:
-    """Integrate and classify every case of a chunk.
-
-    Parameters
-    ----------
-    cases : pandas.DataFrame
-        One row per case with the columns of :data:`CASE_COLUMNS` (already validated).
-    dim : int
-        2 or 3 (the whole study has one dimension).
-    integration, classification : dict
-        Settings with the keys of :data:`INTEGRATION_DEFAULTS` / :data:`CLASSIFICATION_DEFAULTS`.
-    threads : int, optional
-        numba thread count for this call (results do not depend on it).
-
-    Returns
-    -------
-    pandas.DataFrame
-        ``cases`` followed by the columns of :data:`SUMMARY_COLUMNS`, same row order.
-    """
-    from .kernels.batch import run_batch
-
-    n = len(cases)
-    g = cases["G"].to_numpy(np.float64)
-    aspect_b = cases["aspect_b"].to_numpy(np.float64)
-    aspect_c = cases["aspect_c"].to_numpy(np.float64) if dim == 3 else np.ones(n)
-    angles = np.radians(cases[["theta0_deg", "phi0_deg", "psi0_deg"]].to_numpy(np.float64))
-    l0 = np.empty((n, 3, 3))
-    for i in range(3):
-        for j in range(3):
-            l0[:, i, j] = cases[f"L0_{i + 1}{j + 1}"].to_numpy(np.float64)
-    settings = settings_vector(integration, classification, dim)
-    floats, ints = run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads)
-    return summary_frame(cases, floats, ints)
-
-
-def settings_vector(integration: dict, classification: dict, dim: int) -> np.ndarray:
-    """Pack the settings in the order the batch kernel reads them (see ``kernels/batch.py``)."""
-    return np.array([
-        float(integration["t_end"]), float(integration["rtol"]), float(integration["atol"]),
-        float(integration["max_steps"]), float(integration.get("h_max", np.inf)),
-        float(classification["transient"]), float(classification["periods"]),
-        float(classification["steady_tol"]), float(classification["steady_hold"]),
-        float(classification["max_aspect"]), float(classification["min_amplitude"]),
-        1.0 if classification["early_stop"] else 0.0,
-        float(METHODS.index(integration.get("method", "auto"))),
-        float(stiff_threshold(integration.get("stiff_below_G"), dim)),
-    ])
-
-
-def stiff_threshold(value, dim: int) -> float:
-    """``stiff_below_G`` as given, or the dimension's default when None."""
-    return STIFF_BELOW_G[dim] if value is None else float(value)
-
-
-def summary_frame(cases: pd.DataFrame, floats: np.ndarray, ints: np.ndarray) -> pd.DataFrame:
-    """Attach the kernel's summary arrays to the case table as typed columns."""
-    from .kernels.batch import FLOAT_FIELDS, INT_FIELDS
-
-    out = {col: cases[col].to_numpy() for col in cases.columns}
-    out["status"] = np.asarray(STATUS_LABELS, dtype=object)[ints[:, INT_FIELDS.index("status")]]
-    out["regime"] = np.asarray(REGIME_LABELS, dtype=object)[ints[:, INT_FIELDS.index("regime")]]
-    out["stepper"] = np.asarray(STEPPER_LABELS, dtype=object)[
-        ints[:, INT_FIELDS.index("stepper")]]
-    for name, dtype, _, _ in SUMMARY_COLUMNS:
-        if name in ("status", "regime", "stepper"):
-            continue
-        if name in FLOAT_FIELDS:
-            out[name] = floats[:, FLOAT_FIELDS.index(name)]
-        elif dtype == "bool":
-            out[name] = ints[:, INT_FIELDS.index(name)].astype(bool)
-        else:
-            out[name] = ints[:, INT_FIELDS.index(name)].astype(np.int64)
-    df = pd.DataFrame(out)
-    df["status"] = df["status"].astype("string")
-    df["regime"] = df["regime"].astype("string")
-    df["stepper"] = df["stepper"].astype("string")
-    df["flow"] = df["flow"].astype("string")
-    return df
+__all__ = ["AUTO_EXPLICIT", "CASE_COLUMNS", "CLASSIFICATION_DEFAULTS", "ENGINE_REVISION",
+           "INTEGRATION_DEFAULTS", "METHODS", "REGIME_LABELS", "STATUS_LABELS", "STEPPER_LABELS",
+           "STIFF_BELOW_G", "SUMMARY_COLUMNS", "evaluate_chunk", "settings_vector",
+           "stiff_threshold", "summary_frame"]

@@ -10,7 +10,8 @@ A backend only combines pieces that any other backend reuses as they are:
 (the cases of chunk k, from the spec alone), :func:`softparticles.study.sink.prepare`,
 :func:`~softparticles.study.sink.remaining_chunks` and :func:`~softparticles.study.sink.write_chunk`
 (atomic, so concurrent writers of different chunks are safe), and an ``evaluate`` function with
-the signature of :func:`softparticles.engine.evaluate_chunk`.
+the signature of :func:`softparticles.study.evaluate.evaluate_chunk`, called through
+:func:`~softparticles.study.evaluate.call_evaluate`.
 """
 
 from __future__ import annotations

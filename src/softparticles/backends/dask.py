@@ -39,9 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..study import evaluate as evaluation
 from ..study import sampling, sink
 from ..study.spec import to_toml
-from .local import _evaluate
 
 #: Seconds to wait for a scheduler before giving up (``connect_timeout``).
 CONNECT_TIMEOUT = 5.0
@@ -156,7 +156,7 @@ def run_dask(spec: dict, out, *, scheduler, spec_text: str | None = None,
     evaluate : callable, optional
         ``evaluate(cases, dim, integration, classification, threads) -> DataFrame``, run on
         the workers, so it must be importable there (or picklable by value);
-        :func:`softparticles.engine.evaluate_chunk` (looked up at call time) by default.
+        :func:`softparticles.study.evaluate.evaluate_chunk` (looked up at call time) by default.
     retries : int
         Times a chunk is run again after ``evaluate`` raised.
     connect_timeout : float, optional
@@ -187,9 +187,7 @@ def run_dask(spec: dict, out, *, scheduler, spec_text: str | None = None,
     if isinstance(retries, bool) or not isinstance(retries, (int, np.integer)) or retries < 0:
         raise ValueError(f"retries: must be an integer >= 0, got {retries!r}")
     if evaluate is None:
-        from .. import engine  # pickled by reference: the workers import it themselves
-
-        evaluate = engine.evaluate_chunk
+        evaluate = evaluation.evaluate_chunk  # pickled by reference: workers import it
     sink.check_target(out, spec, overwrite)  # refuse another study before starting anything
     timeout = CONNECT_TIMEOUT if connect_timeout is None else float(connect_timeout)
     with _connect(target, timeout) as client, sink.writer_lock(out):
@@ -358,4 +356,4 @@ def _run_chunk(spec: dict, chunk: int, threads: int | None, evaluate):
     cases = sampling.chunk_cases(spec, chunk)
     n_threads = worker_threads(threads)
     with _CHUNK_LOCK:
-        return _evaluate(evaluate, spec, cases, n_threads)
+        return evaluation.call_evaluate(evaluate, spec, cases, n_threads)

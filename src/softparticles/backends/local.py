@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..study import evaluate as evaluation
 from ..study import sampling, sink
 from ..study.spec import to_toml
 
@@ -61,7 +62,7 @@ def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | N
         Show a tqdm progress bar, updated after each chunk.
     evaluate : callable, optional
         ``evaluate(cases, dim, integration, classification, threads) -> DataFrame``;
-        :func:`softparticles.engine.evaluate_chunk` (looked up at call time) by default.
+        :func:`softparticles.study.evaluate.evaluate_chunk` (looked up at call time) by default.
 
     Returns
     -------
@@ -71,9 +72,7 @@ def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | N
     out = Path(out).absolute()
     threads = validate_threads(threads)
     if evaluate is None:
-        from .. import engine  # the kernels compile on the first call only
-
-        evaluate = engine.evaluate_chunk
+        evaluate = evaluation.evaluate_chunk  # looked up now: tests may replace it
     sink.check_target(out, spec, overwrite)  # a wrong directory is refused before locking it
     with sink.writer_lock(out):
         _prepare_and_run(spec, out, spec_text, threads, overwrite, progress, evaluate)
@@ -158,7 +157,7 @@ def _run_chunks(spec: dict, todo, cases_of, write, evaluate, threads, bar) -> No
     """Evaluate and write each chunk of ``todo``: ``write(chunk, evaluate(cases_of(chunk)))``."""
     for chunk in todo:
         cases = cases_of(chunk)
-        write(chunk, _evaluate(evaluate, spec, cases, threads))
+        write(chunk, evaluation.call_evaluate(evaluate, spec, cases, threads))
         bar.update(len(cases))
 
 
@@ -167,11 +166,6 @@ def _progress_bar(total: int, initial: int, desc: str, progress: bool):
 
     return tqdm(total=total, initial=initial, unit=" cases", desc=desc, disable=not progress,
                 dynamic_ncols=True)
-
-
-def _evaluate(evaluate, spec: dict, cases, threads):
-    return evaluate(cases, spec["study"]["dim"], dict(spec["integration"]),
-                    dict(spec["classification"]), threads)
 
 
 @contextlib.contextmanager
@@ -196,9 +190,10 @@ def _announce(spec: dict, lay: sampling.Layout, todo_cases: int, evaluate, threa
 
     n_threads = threads or numba.get_num_threads()
     sample = sampling.spread_cases(spec, CALIBRATION_CASES_PER_THREAD * n_threads)
-    _evaluate(evaluate, spec, sample.iloc[:1], threads)  # compiles or loads the cache: untimed
+    # Untimed: compiles the kernels or loads them from the cache.
+    evaluation.call_evaluate(evaluate, spec, sample.iloc[:1], threads)
     start = time.perf_counter()
-    _evaluate(evaluate, spec, sample, threads)
+    evaluation.call_evaluate(evaluate, spec, sample, threads)
     per_case = (time.perf_counter() - start) / len(sample)
     print(f"{spec['study']['name']}: {lay.n_cases:,} cases in {lay.n_chunks:,} chunks of "
           f"{lay.chunk_size}, {todo_cases:,} still to run; estimated run time "

@@ -28,22 +28,8 @@ import pandas as pd
 
 from ..flows import resolve_flow
 from .sampling import axis_values, case_frame, flow_entries
+from .schema import COORDINATE_COLUMNS
 from .spec import NUMERIC_AXES
-
-#: Extra columns of a refine study's rows (the k coordinate only with three refined axes).
-REFINE_COLUMNS = (
-    ("refine_level", "int64", "",
-     "refinement level at which the node was evaluated (0 = coarse grid)"),
-    ("refine_i", "int64", "", "node index along sampling.axes[0] on the finest lattice"),
-    ("refine_j", "int64", "", "node index along sampling.axes[1] on the finest lattice"),
-    ("refine_k", "int64", "", "node index along sampling.axes[2] on the finest lattice"),
-)
-COORDINATE_COLUMNS = tuple(name for name, *_ in REFINE_COLUMNS[1:])
-
-
-def refine_columns(spec: dict) -> tuple:
-    """The :data:`REFINE_COLUMNS` of a refine spec (one coordinate per refined axis)."""
-    return REFINE_COLUMNS[:1 + len(spec["sampling"]["axes"])]
 
 
 @functools.lru_cache(maxsize=16)
@@ -142,7 +128,7 @@ class Lattice:
     # --- cases ----------------------------------------------------------------------------------
 
     def cases(self, case_ids) -> pd.DataFrame:
-        """Case table of the given case ids (columns of ``engine.CASE_COLUMNS``, same order)."""
+        """Case table of the given case ids (columns of ``schema.CASE_COLUMNS``, same order)."""
         ids = np.asarray(case_ids, dtype=np.int64)
         slices, coords = self.nodes(ids)
         outer = np.unravel_index(slices, self.outer_shape)
@@ -156,7 +142,7 @@ class Lattice:
         return case_frame(ids, values, names, lams, gradients)
 
     def lattice_columns(self, case_ids) -> dict[str, np.ndarray]:
-        """The :data:`REFINE_COLUMNS` of the given case ids, as int64 arrays."""
+        """The refine columns (:data:`.schema.REFINE_COLUMNS`) of the given case ids, as int64."""
         _, coords = self.nodes(case_ids)
         out = {"refine_level": self.levels(coords)}
         out.update({name: coords[:, a]

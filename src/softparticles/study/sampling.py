@@ -17,8 +17,8 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-from ..engine import CASE_COLUMNS
 from ..flows import resolve_flow
+from .schema import CASE_NAMES
 from .spec import NUMERIC_AXES
 
 RANDOM_BLOCK = 65536
@@ -28,7 +28,6 @@ AUTO_CHUNK_MAX = {2: 2048, 3: 256}
 AUTO_CHUNK_MIN = 64
 AUTO_CHUNKS = 8
 MAX_CASES = 2**62  # case ids are int64
-CASE_NAMES = tuple(name for name, *_ in CASE_COLUMNS)
 
 
 class Layout(NamedTuple):
@@ -91,7 +90,7 @@ def cases(spec: dict, start: int, stop: int) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        The columns of :data:`softparticles.engine.CASE_COLUMNS`, one row per case in case_id
+        The columns of :data:`softparticles.study.schema.CASE_COLUMNS`, one row per case in case_id
         order, index 0..stop-start-1.
     """
     total = n_cases(spec)

@@ -10,9 +10,10 @@ Directory layout::
       .part-000002.parquet.tmp-<pid>-<token>    a part being written
 
 Every part file has the schema :data:`SCHEMA`: the columns of
-:data:`softparticles.engine.CASE_COLUMNS` then :data:`~softparticles.engine.SUMMARY_COLUMNS`,
-as int64, float64, bool or string (NaN, not null, for undefined floats), each field with
-``units`` and ``description`` metadata. The key-value metadata of every part holds
+:data:`softparticles.study.schema.CASE_COLUMNS` then
+:data:`~softparticles.study.schema.SUMMARY_COLUMNS`, as int64, float64, bool or string (NaN, not
+null, for undefined floats), each field with ``units`` and ``description`` metadata. The
+key-value metadata of every part holds
 ``softparticles.spec`` (canonical JSON of the validated spec), ``softparticles.spec_hash``,
 ``softparticles.version``, ``softparticles.numba_version``, ``softparticles.schema_version``
 and ``softparticles.chunk`` (the chunk index).
@@ -26,7 +27,7 @@ look at ``part-*.parquet`` and are not affected by other files.
 
 A ``refine`` study (:mod:`.refine`) writes one part per chunk of each level,
 ``part-L{level:02d}-{chunk:06d}.parquet``, with the schema :func:`schema_of`: :data:`SCHEMA`
-followed by the columns of :data:`~softparticles.study.refine.REFINE_COLUMNS`
+followed by the columns of :data:`~softparticles.study.schema.REFINE_COLUMNS`
 (``refine_level``, ``refine_i``, ``refine_j`` and, for 3 refined axes, ``refine_k``). Its parts
 also hold ``softparticles.refine_level``, ``softparticles.first_case`` and
 ``softparticles.last_case``, and its manifest a ``refine`` record of the levels planned so far
@@ -52,19 +53,26 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
-from .. import __version__
-from ..engine import (
-    CASE_COLUMNS,
-    ENGINE_REVISION,
-    REGIME_LABELS,
-    STATUS_LABELS,
-    SUMMARY_COLUMNS,
-)
-from .refine import REFINE_COLUMNS, Lattice, refine_columns
+from .._version import __version__
+from .evaluate import ENGINE_REVISION
+from .refine import Lattice
 from .sampling import Layout, layout
+from .schema import (
+    COLUMNS,
+    DESCRIPTIONS,
+    NUMPY_TYPES,
+    REGIME_LABELS,
+    SCHEMA,
+    SCHEMA_VERSION,
+    STATUS_LABELS,
+    UNITS,
+    arrow_schema,
+    columns_of,
+    schema_of,
+)
+from .schema import is_refine as _is_refine
 from .spec import canonical_json, describe, spec_from_json, spec_hash
 
-SCHEMA_VERSION = 1
 MANIFEST_NAME = "_manifest.json"
 SPEC_COPY_NAME = "_spec.toml"
 #: Present while a run writes the directory: ``host pid`` of the writer.
@@ -75,39 +83,6 @@ COMPRESSION = "zstd"
 _PART_NAME = re.compile(r"part-(\d{6,})\.parquet")
 _LEVEL_PART_NAME = re.compile(r"part-L(\d{2,})-(\d{6,})\.parquet")
 _META = "softparticles."
-
-COLUMNS = (*CASE_COLUMNS, *SUMMARY_COLUMNS)
-_ARROW_TYPES = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(),
-                "string": pa.string()}
-_NUMPY_TYPES = {"int64": np.int64, "float64": np.float64, "bool": np.bool_}
-
-
-def _schema(columns) -> pa.Schema:
-    return pa.schema([
-        pa.field(name, _ARROW_TYPES[dtype], metadata={"units": units, "description": text})
-        for name, dtype, units, text in columns
-    ])
-
-
-#: The Arrow schema of every part file (without the per-part key-value metadata).
-SCHEMA = _schema(COLUMNS)
-UNITS = {name: units for name, _, units, _ in (*COLUMNS, *REFINE_COLUMNS)}
-DESCRIPTIONS = {name: description for name, _, _, description in (*COLUMNS, *REFINE_COLUMNS)}
-
-
-def _is_refine(spec: dict) -> bool:
-    return spec["sampling"]["method"] == "refine"
-
-
-def columns_of(spec: dict) -> tuple:
-    """Column definitions of a study's parts: :data:`COLUMNS`, plus the refine columns."""
-    return (*COLUMNS, *refine_columns(spec)) if _is_refine(spec) else COLUMNS
-
-
-def schema_of(spec: dict) -> pa.Schema:
-    """Arrow schema of a study's parts: :data:`SCHEMA`, plus the refine columns."""
-    return _schema(columns_of(spec)) if _is_refine(spec) else SCHEMA
-
 
 def part_name(chunk: int) -> str:
     """File name of a chunk's part: ``part-{chunk:06d}.parquet``."""
@@ -416,7 +391,7 @@ def to_table(frame: pd.DataFrame, metadata: dict | None = None, columns=COLUMNS)
 
     ``columns`` (e.g. :func:`columns_of` a refine spec) gives another schema.
     """
-    schema = SCHEMA if columns is COLUMNS else _schema(columns)
+    schema = SCHEMA if columns is COLUMNS else arrow_schema(columns)
     missing = [name for name in schema.names if name not in frame.columns]
     unexpected = [str(name) for name in frame.columns if name not in schema.names]
     if missing or unexpected:
@@ -430,7 +405,7 @@ def to_table(frame: pd.DataFrame, metadata: dict | None = None, columns=COLUMNS)
                 raise ValueError(f"results.{name}: {array.null_count} missing value(s)")
         else:
             # From numpy, so undefined floats stay NaN instead of becoming nulls.
-            array = pa.array(frame[name].to_numpy(dtype=_NUMPY_TYPES[dtype]))
+            array = pa.array(frame[name].to_numpy(dtype=NUMPY_TYPES[dtype]))
         arrays.append(array)
     return pa.Table.from_arrays(arrays, schema=schema.with_metadata(metadata or {}))
 
@@ -515,8 +490,8 @@ def load(path, columns=None) -> pd.DataFrame:
     -------
     pandas.DataFrame
         One row per finished case, sorted by ``case_id``. ``regime`` and ``status`` are
-        ordered Categoricals with the categories ``engine.REGIME_LABELS`` /
-        ``engine.STATUS_LABELS``, ``flow`` a Categorical of the spec's flows. ``attrs`` holds
+        ordered Categoricals with the categories ``schema.REGIME_LABELS`` /
+        ``schema.STATUS_LABELS``, ``flow`` a Categorical of the spec's flows. ``attrs`` holds
         ``units`` and ``descriptions`` (per column), ``spec`` (validated, defaults filled),
         ``spec_hash``, ``n_cases`` (of the whole study; of the levels planned so far for a
         refine study, which also has the refine columns) and ``path``.

@@ -32,7 +32,7 @@ are errors, so a typo is never silently ignored. This example is a valid study o
     # n = 4096                    # random/sobol only (required there): number of cases
     # seed = 1                    # random/sobol only: integer >= 0 (default 0)
 
-    [integration]                 # defaults: softparticles.engine.INTEGRATION_DEFAULTS
+    [integration]                 # defaults: softparticles.settings.INTEGRATION_DEFAULTS
     t_end = 200.0                 # > 0, in units of 1/rate
     rtol = 1e-6                   # in [1e-14, 1)
     atol = 1e-9                   # > 0
@@ -41,9 +41,9 @@ are errors, so a typo is never silently ignored. This example is a valid study o
     method = "auto"               # "dop853", "dopri5", "rodas4" or "auto" (rodas4 where
                                   # G < stiff_below_G, dop853 elsewhere)
     # stiff_below_G = 0.01        # >= 0: G below which "auto" takes rodas4 (default: 0.01
-                                  # in 2-D, 0.003 in 3-D, engine.STIFF_BELOW_G)
+                                  # in 2-D, 0.003 in 3-D, settings.STIFF_BELOW_G)
 
-    [classification]              # defaults: softparticles.engine.CLASSIFICATION_DEFAULTS
+    [classification]              # defaults: softparticles.settings.CLASSIFICATION_DEFAULTS
     transient = 20.0              # >= 0 and < t_end: time skipped before the analysis window
     periods = 3                   # integer >= 1
     steady_tol = 1e-6             # > 0
@@ -189,8 +189,10 @@ from pathlib import Path
 import numpy as np
 
 from .. import checks
-from ..engine import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS, stiff_threshold
 from ..flows import check_velocity_gradient, resolve_flow
+from ..settings import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS, stiff_threshold
+from ..settings import METHODS as STEPPER_METHODS
+from .schema import CASE_COLUMNS, SUMMARY_COLUMNS
 
 try:
     import tomllib
@@ -263,12 +265,11 @@ def _h_max(value, name: str) -> float:
 
 
 def _method(value, name: str) -> str:
-    from ..engine import METHODS
-
-    if not isinstance(value, str) or value not in METHODS:
-        close = difflib.get_close_matches(str(value), METHODS, n=1, cutoff=0.5)
+    if not isinstance(value, str) or value not in STEPPER_METHODS:
+        close = difflib.get_close_matches(str(value), STEPPER_METHODS, n=1, cutoff=0.5)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ValueError(f"{name}: expected one of {', '.join(METHODS)}, got {value!r}{hint}")
+        raise ValueError(f"{name}: expected one of {', '.join(STEPPER_METHODS)}, got "
+                         f"{value!r}{hint}")
     return value
 
 
@@ -372,8 +373,6 @@ def _sampling(raw: Mapping, dim: int) -> dict:
 
 def refine_criteria() -> tuple[str, ...]:
     """Values of ``sampling.criterion``: ``"regime"`` and the numeric summary columns."""
-    from ..engine import SUMMARY_COLUMNS
-
     return ("regime", *(name for name, dtype, _, _ in SUMMARY_COLUMNS
                         if dtype in ("float64", "int64")))
 
@@ -569,8 +568,6 @@ def _plot(raw) -> dict | None:
     """The optional [plot] section: a phase diagram drawn after the run."""
     if raw is None:
         return None
-    from ..engine import CASE_COLUMNS, SUMMARY_COLUMNS
-
     _check_keys(raw, (*PLOT_DEFAULTS, *PLOT_SWITCHES), "plot")
     columns = [c[0] for c in (*CASE_COLUMNS, *SUMMARY_COLUMNS)]
     out = {}

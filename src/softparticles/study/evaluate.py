@@ -1,0 +1,108 @@
+"""One chunk of a parameter study through the batch kernel: cases in, summary rows out.
+
+This is the seam between the study engine (spec, sampling, sinks, backends), which only ever
+calls :func:`evaluate_chunk`, and the compiled kernels. A backend calls it (or a stand-in
+with the same signature) through :func:`call_evaluate`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..settings import METHODS, STEPPER_LABELS, stiff_threshold
+from .schema import REGIME_LABELS, STATUS_LABELS, SUMMARY_COLUMNS
+
+#: Raised whenever the engine's results for an unchanged study spec change (2: DOP853 as the
+#: explicit stepper of "auto", Simpson window means, turn-limited steps; 3: the 3-D right-hand
+#: side's frame changes reordered, 3-D results differ in rounding; 4: a process that loaded
+#: kernels other processes had compiled could run a case through another dimension's or
+#: stepper's kernel, so datasets of revision 3 may hold such rows). Stored in a study's
+#: manifest: a dataset of another revision is not resumed, so no dataset mixes two engines.
+ENGINE_REVISION = 4
+
+
+def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classification: dict,
+                   threads: int | None = None) -> pd.DataFrame:
+    """Integrate and classify every case of a chunk.
+
+    Parameters
+    ----------
+    cases : pandas.DataFrame
+        One row per case with the columns of :data:`CASE_COLUMNS` (already validated).
+    dim : int
+        2 or 3 (the whole study has one dimension).
+    integration, classification : dict
+        Settings with the keys of :data:`INTEGRATION_DEFAULTS` / :data:`CLASSIFICATION_DEFAULTS`.
+    threads : int, optional
+        numba thread count for this call (results do not depend on it).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``cases`` followed by the columns of :data:`SUMMARY_COLUMNS`, same row order.
+    """
+    from ..kernels.batch import run_batch
+
+    n = len(cases)
+    g = cases["G"].to_numpy(np.float64)
+    aspect_b = cases["aspect_b"].to_numpy(np.float64)
+    aspect_c = cases["aspect_c"].to_numpy(np.float64) if dim == 3 else np.ones(n)
+    angles = np.radians(cases[["theta0_deg", "phi0_deg", "psi0_deg"]].to_numpy(np.float64))
+    l0 = np.empty((n, 3, 3))
+    for i in range(3):
+        for j in range(3):
+            l0[:, i, j] = cases[f"L0_{i + 1}{j + 1}"].to_numpy(np.float64)
+    settings = settings_vector(integration, classification, dim)
+    floats, ints = run_batch(dim, g, aspect_b, aspect_c, angles, l0, settings, threads)
+    return summary_frame(cases, floats, ints)
+
+
+def settings_vector(integration: dict, classification: dict, dim: int) -> np.ndarray:
+    """Pack the settings in the order the batch kernel reads them (see ``kernels/batch.py``)."""
+    return np.array([
+        float(integration["t_end"]), float(integration["rtol"]), float(integration["atol"]),
+        float(integration["max_steps"]), float(integration.get("h_max", np.inf)),
+        float(classification["transient"]), float(classification["periods"]),
+        float(classification["steady_tol"]), float(classification["steady_hold"]),
+        float(classification["max_aspect"]), float(classification["min_amplitude"]),
+        1.0 if classification["early_stop"] else 0.0,
+        float(METHODS.index(integration.get("method", "auto"))),
+        float(stiff_threshold(integration.get("stiff_below_G"), dim)),
+    ])
+
+
+def summary_frame(cases: pd.DataFrame, floats: np.ndarray, ints: np.ndarray) -> pd.DataFrame:
+    """Attach the kernel's summary arrays to the case table as typed columns."""
+    from ..kernels.batch import FLOAT_FIELDS, INT_FIELDS
+
+    out = {col: cases[col].to_numpy() for col in cases.columns}
+    out["status"] = np.asarray(STATUS_LABELS, dtype=object)[ints[:, INT_FIELDS.index("status")]]
+    out["regime"] = np.asarray(REGIME_LABELS, dtype=object)[ints[:, INT_FIELDS.index("regime")]]
+    out["stepper"] = np.asarray(STEPPER_LABELS, dtype=object)[
+        ints[:, INT_FIELDS.index("stepper")]]
+    for name, dtype, _, _ in SUMMARY_COLUMNS:
+        if name in ("status", "regime", "stepper"):
+            continue
+        if name in FLOAT_FIELDS:
+            out[name] = floats[:, FLOAT_FIELDS.index(name)]
+        elif dtype == "bool":
+            out[name] = ints[:, INT_FIELDS.index(name)].astype(bool)
+        else:
+            out[name] = ints[:, INT_FIELDS.index(name)].astype(np.int64)
+    df = pd.DataFrame(out)
+    df["status"] = df["status"].astype("string")
+    df["regime"] = df["regime"].astype("string")
+    df["stepper"] = df["stepper"].astype("string")
+    df["flow"] = df["flow"].astype("string")
+    return df
+
+
+def call_evaluate(evaluate, spec: dict, cases: pd.DataFrame, threads: int | None = None):
+    """``evaluate(cases, dim, integration, classification, threads)`` with a spec's settings.
+
+    ``evaluate`` is :func:`evaluate_chunk` or a stand-in with its signature; it gets copies of
+    the spec's settings, so it cannot change the spec.
+    """
+    return evaluate(cases, spec["study"]["dim"], dict(spec["integration"]),
+                    dict(spec["classification"]), threads)

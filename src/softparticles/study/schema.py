@@ -1,0 +1,142 @@
+"""The output schema of a study: columns, their types, units and descriptions, and labels.
+
+A part file holds the case columns (:data:`CASE_COLUMNS`, what was asked) followed by the
+summary columns (:data:`SUMMARY_COLUMNS`, what the batch kernel found) and, for a ``refine``
+study, :data:`REFINE_COLUMNS`. Every column is int64, float64, bool or string (NaN, not
+null, for undefined floats) and carries ``units`` and ``description`` metadata.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+
+from ..settings import STEPPER_LABELS
+
+#: Version of the part-file layout, stored in every part and the manifest.
+SCHEMA_VERSION = 1
+
+#: Input columns a case table must have (one row per case), with units.
+CASE_COLUMNS = (
+    ("case_id", "int64", "", "stable index of the case in the study"),
+    ("G", "float64", "1", "viscous/elastic stress ratio mu_f rate / eta_s, eq. (2.13)"),
+    ("aspect_b", "float64", "1", "initial b/a (stress-free reference shape)"),
+    ("aspect_c", "float64", "1", "initial c/a (NaN in 2-D)"),
+    ("theta0_deg", "float64", "deg", "initial azimuth of axis a in the x1-x2 plane"),
+    ("phi0_deg", "float64", "deg", "initial elevation of axis a towards x3 (3-D)"),
+    ("psi0_deg", "float64", "deg", "initial roll of b, c about a (3-D)"),
+    ("flow", "string", "", "flow name, or 'matrix' for an explicit velocity gradient"),
+    ("lam", "float64", "1", "flow-type parameter of 'mixed' (NaN otherwise)"),
+    *((f"L0_{i}{j}", "float64", "1/time", f"velocity gradient du_{i}/dx_{j}")
+      for i in (1, 2, 3) for j in (1, 2, 3)),
+)
+
+#: Solver status of a case, in the order of the kernel's status codes.
+STATUS_LABELS = ("ok", "max_steps", "step_underflow", "non_finite")
+#: Regimes, in the order of the kernel's regime codes.
+REGIME_LABELS = ("steady", "trembling", "tumbling", "stretching", "undetermined", "failed")
+
+#: Summary columns added by :func:`evaluate_chunk`, with units and meaning.
+SUMMARY_COLUMNS = (
+    ("status", "string", "", "solver status: ok, max_steps, step_underflow, non_finite"),
+    ("regime", "string", "", "steady, trembling, tumbling, stretching, undetermined, failed"),
+    ("t_stop", "float64", "1/rate", "time the integration stopped (early or at t_end)"),
+    ("early_stop", "bool", "", "stopped before t_end because the regime was settled"),
+    ("settling_time", "float64", "1/rate",
+     "steady: time from which the state stayed steady; periodic: time of the first counted "
+     "event; NaN otherwise"),
+    ("period", "float64", "1/rate",
+     "tumbling: full turn (2 x half_period, comparable with Jeffery's 2 pi (r + 1/r)); "
+     "trembling: oscillation period of theta; NaN otherwise"),
+    ("half_period", "float64", "1/rate", "tumbling: mean time between half-turn events"),
+    ("n_half_turns", "int64", "", "half-turn events (theta crossing -pi/2 - k pi) after transient"),
+    ("n_oscillations", "int64", "", "maxima of theta counted after the transient"),
+    ("theta_mean", "float64", "rad", "mean of unwrapped theta over the analysis window"),
+    ("theta_amp", "float64", "rad", "half the peak-to-peak range of theta over the window"),
+    ("omega1_mean", "float64", "1", "mean b/a over the window"),
+    ("omega1_amp", "float64", "1", "half peak-to-peak of b/a over the window"),
+    ("omega2_mean", "float64", "1", "mean c/a over the window (NaN in 2-D)"),
+    ("omega2_amp", "float64", "1", "half peak-to-peak of c/a over the window (NaN in 2-D)"),
+    ("mu_int_mean", "float64", "1", "window average of the intrinsic viscosity, (4.18)/(5.6)"),
+    ("N1_mean", "float64", "1", "window average of the first normal stress difference (5.7)"),
+    ("N2_mean", "float64", "1", "window average of the second normal stress difference (5.7)"),
+    ("window_start", "float64", "1/rate", "start of the analysis window"),
+    ("theta_rate", "float64", "rad/time", "mean d theta/dt over the window (< 0: tumbling)"),
+    ("log_aspect_rate", "float64", "1/time", "mean d ln(a_max/a_min)/dt over the window"),
+    ("aspect_max", "float64", "1", "largest a_max/a_min reached"),
+    ("steady_residual", "float64", "1", "final max |dy/dt| / (1 + |y|) of the state"),
+    ("amp_ratio", "float64", "1", "last/previous theta oscillation amplitude (damping test)"),
+    ("mu_int_final", "float64", "1", "intrinsic viscosity at t_stop"),
+    ("N1_final", "float64", "1", "N1 at t_stop"),
+    ("N2_final", "float64", "1", "N2 at t_stop (NaN in 2-D)"),
+    ("omega1_final", "float64", "1", "b/a at t_stop"),
+    ("omega2_final", "float64", "1", "c/a at t_stop"),
+    ("theta_final", "float64", "rad", "azimuth of axis a at t_stop (unwrapped)"),
+    ("phi_final", "float64", "rad", "elevation of axis a at t_stop"),
+    ("psi_final", "float64", "rad", "roll of b, c about a at t_stop"),
+    ("tau_aa_final", "float64", "1", "extra stress tau_aa in the particle axes at t_stop"),
+    ("tau_bb_final", "float64", "1", "tau_bb in the particle axes at t_stop"),
+    ("tau_cc_final", "float64", "1", "tau_cc in the particle axes at t_stop (NaN in 2-D)"),
+    ("tau_ab_final", "float64", "1", "tau_ab in the particle axes at t_stop"),
+    ("tau_ac_final", "float64", "1", "tau_ac in the particle axes at t_stop (NaN in 2-D)"),
+    ("tau_bc_final", "float64", "1", "tau_bc in the particle axes at t_stop (NaN in 2-D)"),
+    ("n_steps", "int64", "", "accepted steps"),
+    ("n_rejected", "int64", "", "rejected steps"),
+    ("n_rhs", "int64", "", "right-hand-side evaluations"),
+    ("stepper", "string", "", "dop853, dopri5 or rodas4 (integration.method, stiff_below_G)"),
+)
+
+#: Extra columns of a refine study's rows (the k coordinate only with three refined axes).
+REFINE_COLUMNS = (
+    ("refine_level", "int64", "",
+     "refinement level at which the node was evaluated (0 = coarse grid)"),
+    ("refine_i", "int64", "", "node index along sampling.axes[0] on the finest lattice"),
+    ("refine_j", "int64", "", "node index along sampling.axes[1] on the finest lattice"),
+    ("refine_k", "int64", "", "node index along sampling.axes[2] on the finest lattice"),
+)
+COORDINATE_COLUMNS = tuple(name for name, *_ in REFINE_COLUMNS[1:])
+
+CASE_NAMES = tuple(name for name, *_ in CASE_COLUMNS)
+COLUMNS = (*CASE_COLUMNS, *SUMMARY_COLUMNS)
+ARROW_TYPES = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(),
+               "string": pa.string()}
+NUMPY_TYPES = {"int64": np.int64, "float64": np.float64, "bool": np.bool_}
+
+
+def arrow_schema(columns) -> pa.Schema:
+    """Arrow schema of column definitions ``(name, dtype, units, description)``."""
+    return pa.schema([
+        pa.field(name, ARROW_TYPES[dtype], metadata={"units": units, "description": text})
+        for name, dtype, units, text in columns
+    ])
+
+
+#: The Arrow schema of every part file (without the per-part key-value metadata).
+SCHEMA = arrow_schema(COLUMNS)
+UNITS = {name: units for name, _, units, _ in (*COLUMNS, *REFINE_COLUMNS)}
+DESCRIPTIONS = {name: description for name, _, _, description in (*COLUMNS, *REFINE_COLUMNS)}
+
+
+def is_refine(spec: dict) -> bool:
+    """Whether a validated spec is an adaptive refinement (``sampling.method = "refine"``)."""
+    return spec["sampling"]["method"] == "refine"
+
+
+def refine_columns(spec: dict) -> tuple:
+    """The :data:`REFINE_COLUMNS` of a refine spec (one coordinate per refined axis)."""
+    return REFINE_COLUMNS[:1 + len(spec["sampling"]["axes"])]
+
+
+def columns_of(spec: dict) -> tuple:
+    """Column definitions of a study's parts: :data:`COLUMNS`, plus the refine columns."""
+    return (*COLUMNS, *refine_columns(spec)) if is_refine(spec) else COLUMNS
+
+
+def schema_of(spec: dict) -> pa.Schema:
+    """Arrow schema of a study's parts: :data:`SCHEMA`, plus the refine columns."""
+    return arrow_schema(columns_of(spec)) if is_refine(spec) else SCHEMA
+
+
+__all__ = ["CASE_COLUMNS", "COLUMNS", "DESCRIPTIONS", "REFINE_COLUMNS", "REGIME_LABELS",
+           "SCHEMA", "SCHEMA_VERSION", "STATUS_LABELS", "STEPPER_LABELS", "SUMMARY_COLUMNS",
+           "UNITS", "columns_of", "schema_of"]
