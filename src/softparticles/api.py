@@ -10,8 +10,19 @@ import pandas as pd
 
 from . import checks
 from .flows import resolve_flow
+from .settings import AUTO_EXPLICIT, METHODS, STEPPER_LABELS, stiff_threshold
 
 SHAPE_TENSOR_METHODS = {"closed_form": 0, "quadrature": 1}
+#: Most output times of one trajectory: each takes about 1 kB while the table is built.
+MAX_OUTPUT_TIMES = 1_000_000
+
+
+def output_times(count: int, name: str) -> int:
+    """``count`` output times, refused beyond :data:`MAX_OUTPUT_TIMES` (before allocating)."""
+    if count > MAX_OUTPUT_TIMES:
+        raise ValueError(f"{name}: at most {MAX_OUTPUT_TIMES:,} output times (each takes about "
+                         f"1 kB of memory while the table is built), got {count:,}")
+    return count
 
 
 class IntegrationWarning(UserWarning):
@@ -127,31 +138,23 @@ def simulate(
         ``attrs`` holds ``status``, ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
         ``velocity_gradient``, ``method`` (the stepper used).
     """
-    from .kernels.dopri5 import STATUS_NAMES
-    from .kernels.trajectory import integrate_trajectory  # compiled on first use
-    from .settings import AUTO_EXPLICIT, METHODS, STEPPER_LABELS, stiff_threshold
-
+    # Every argument is checked before the kernels are imported or compiled, with the rules
+    # (and messages) of the study spec's fields: softparticles.checks.
     dim = checks.dimension(dim)
     G = checks.positive_float(G, "G")
     l0 = resolve_flow(flow, lam, velocity_gradient, dim)
     axes = checks.semi_axes(np.ones(dim) if axes is None else axes, dim)
     frame = checks.orientation(orientation, dim)
     t_end = checks.positive_float(t_end, "t_end")
-    rtol = checks.positive_float(rtol, "rtol")
+    rtol = checks.relative_tolerance(rtol, "rtol")
     atol = checks.positive_float(atol, "atol")
-    if rtol < 1e-14:
-        raise ValueError(f"rtol: below 1e-14 is beyond double precision, got {rtol}")
-    h_max = float(h_max)
-    if not h_max > 0.0:
-        raise ValueError(f"h_max: must be > 0, got {h_max}")
+    h_max = checks.step_limit(h_max, "h_max")
     max_steps = checks.positive_int(max_steps, "max_steps")
-    if shape_tensors not in SHAPE_TENSOR_METHODS:
-        raise ValueError(
-            f"shape_tensors: expected one of {', '.join(SHAPE_TENSOR_METHODS)}, "
-            f"got {shape_tensors!r}"
-        )
-    if method not in METHODS:
-        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    shape_tensors = checks.choice(shape_tensors, "shape_tensors", tuple(SHAPE_TENSOR_METHODS))
+    if shape_tensors == "quadrature" and dim == 2:
+        raise ValueError("shape_tensors: 'quadrature' integrates over the sphere and is 3-D "
+                         "only; use 'closed_form' with dim=2")
+    method = checks.choice(method, "method", METHODS)
     if stiff_below_G is not None:
         stiff_below_G = checks.nonnegative_float(stiff_below_G, "stiff_below_G")
     stiff_below_G = stiff_threshold(stiff_below_G, dim)
@@ -160,10 +163,11 @@ def simulate(
     stepper = STEPPER_LABELS.index(method)
     extra_row = False  # t_end appended to t_eval only to integrate that far, not reported
     if t_eval is None:
-        n_out = checks.positive_int(n_out, "n_out")
+        n_out = output_times(checks.positive_int(n_out, "n_out"), "n_out")
         t_out = np.linspace(0.0, t_end, max(n_out, 2))
     else:
-        t_out = np.asarray(t_eval, dtype=float).reshape(-1)
+        t_out = checks.real_array(t_eval, "t_eval", "an array of times").reshape(-1)
+        output_times(t_out.size, "t_eval")
         if t_out.size == 0 or not np.all(np.isfinite(t_out)):
             raise ValueError("t_eval: must be a non-empty array of finite times")
         if np.any(np.diff(t_out) < 0.0) or t_out[0] < 0.0 or t_out[-1] > t_end:
@@ -176,6 +180,9 @@ def simulate(
         finger = np.eye(dim) + G * tau0[:dim, :dim]
         if np.min(np.linalg.eigvalsh(finger)) <= 0.0:
             raise ValueError("tau0: I + G tau0 must be positive definite (a neo-Hookean stress)")
+
+    from .kernels.dopri5 import STATUS_NAMES
+    from .kernels.trajectory import integrate_trajectory  # compiled on first use
 
     y0, mu0 = initial_state(dim, axes, frame, tau0)
     n_state = y0.size

@@ -1,14 +1,45 @@
 """Argument checks shared by the Python API, the CLI and study files.
 
-Every check raises ``ValueError`` whose message starts with the name of the offending argument,
-before any compiled code runs.
+Every check raises ``ValueError`` whose message starts with the name of the offending argument
+(or the dotted study-file field), before any compiled code runs. ``simulate`` and the study
+spec validate the same setting with the same function, so they accept the same values and
+word their errors alike. Numbers are real numbers (Python or numpy, or a 0-d numeric array):
+strings, booleans and None are refused rather than converted.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
+import numbers
 
 import numpy as np
+
+#: Smallest relative tolerance: below it, steps are limited by double-precision rounding.
+MIN_RTOL = 1e-14
+
+
+def _shown(value, limit: int = 60) -> str:
+    """``repr(value)``, shortened for an error message."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def real(value, name: str) -> float:
+    """A real number as float: int, float, numpy number or 0-d numeric array (bools refused)."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        return float(value)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name}: expected a number, got {_shown(value)}")
+    return float(value)
+
+
+def finite_float(value, name: str) -> float:
+    """A finite real number."""
+    out = real(value, name)
+    if not math.isfinite(out):
+        raise ValueError(f"{name}: must be finite, got {out}")
+    return out
 
 
 def positive_float(value, name: str) -> float:
@@ -19,25 +50,56 @@ def positive_float(value, name: str) -> float:
     return out
 
 
-def finite_float(value, name: str) -> float:
-    """A finite real number (bools refused)."""
-    if isinstance(value, bool):
-        raise ValueError(f"{name}: expected a number, got {value!r}")
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise ValueError(f"{name}: must be finite, got {out}")
-    return out
-
-
 def nonnegative_float(value, name: str) -> float:
     """A finite number >= 0."""
     out = finite_float(value, name)
     if out < 0.0:
         raise ValueError(f"{name}: must be >= 0, got {out}")
     return out
+
+
+def relative_tolerance(value, name: str = "rtol") -> float:
+    """A relative tolerance in ``[MIN_RTOL, 1)``."""
+    out = positive_float(value, name)
+    if not MIN_RTOL <= out < 1.0:
+        raise ValueError(f"{name}: must lie in [1e-14, 1), got {out}")
+    return out
+
+
+def step_limit(value, name: str = "h_max") -> float:
+    """A largest step: a number > 0, or inf (also the string ``"inf"`` of a JSON spec)."""
+    if isinstance(value, str) and value == "inf":
+        return math.inf
+    try:
+        out = real(value, name)
+    except ValueError:
+        raise ValueError(f"{name}: expected a number > 0 (inf for no limit), got "
+                         f"{_shown(value)}") from None
+    if not out > 0.0:
+        raise ValueError(f"{name}: must be > 0 (inf for no limit), got {out}")
+    return out
+
+
+def choice(value, name: str, options) -> str:
+    """One of the strings ``options``, with a "did you mean" for a near miss."""
+    if not isinstance(value, str) or value not in options:
+        close = difflib.get_close_matches(value, options, n=1, cutoff=0.5) if isinstance(
+            value, str) else []
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(f"{name}: expected one of {', '.join(options)}, got "
+                         f"{_shown(value)}{hint}")
+    return value
+
+
+def real_array(value, name: str, what: str = "an array of numbers") -> np.ndarray:
+    """A float64 array from numbers (strings, booleans and other objects refused)."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):  # e.g. ragged nested lists
+        raise ValueError(f"{name}: expected {what}, got {_shown(value)}") from None
+    if arr.dtype.kind not in "iuf":
+        raise ValueError(f"{name}: expected {what}, got {_shown(value)}")
+    return arr.astype(float)
 
 
 def boolean(value, name: str) -> bool:
@@ -65,10 +127,7 @@ def dimension(value) -> int:
 
 def semi_axes(value, dim: int, name: str = "axes") -> np.ndarray:
     """Initial semi-axes (a, b[, c]): ``dim`` finite positive numbers."""
-    try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected {dim} positive numbers, got {value!r}") from None
+    arr = real_array(value, name, f"{dim} positive numbers").reshape(-1)
     if arr.size != dim:
         raise ValueError(f"{name}: expected {dim} semi-axes for dim={dim}, got {arr.size}")
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
@@ -100,10 +159,7 @@ def orientation(value, dim: int, name: str = "orientation") -> np.ndarray:
     """
     if value is None:
         return np.eye(3)
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a rotation matrix or angles, got {value!r}") from None
+    arr = real_array(value, name, "a rotation matrix or angles")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: contains NaN or inf")
     if arr.ndim <= 1:
@@ -134,7 +190,7 @@ def orientation(value, dim: int, name: str = "orientation") -> np.ndarray:
 
 def symmetric_tensor(value, dim: int, name: str) -> np.ndarray:
     """A symmetric dim x dim (or 3x3) matrix, returned as 3x3."""
-    arr = np.asarray(value, dtype=float)
+    arr = real_array(value, name, f"a {dim}x{dim} symmetric matrix of numbers")
     if arr.shape == (dim, dim):
         full = np.zeros((3, 3))
         full[:dim, :dim] = arr

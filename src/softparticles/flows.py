@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .checks import finite_float
+from .checks import finite_float, real_array
 
 FLOWS = ("shear", "planar_extension", "uniaxial_extension", "biaxial_extension", "mixed")
 
@@ -53,10 +53,7 @@ def check_velocity_gradient(l0, dim: int, name: str = "velocity_gradient") -> np
     A 2x2 matrix is accepted for ``dim=2``; a 3x3 matrix in 2-D contributes its upper-left
     block, which must be traceless on its own, and nothing else.
     """
-    try:
-        arr = np.asarray(l0, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: not a numeric matrix ({exc})") from None
+    arr = real_array(l0, name, "a matrix of numbers")
     if arr.shape not in ((3, 3), (2, 2)):
         raise ValueError(f"{name}: expected a 3x3 (or, in 2-D, 2x2) matrix, got shape {arr.shape}")
     if arr.shape == (2, 2) and dim == 3:

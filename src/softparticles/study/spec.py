@@ -230,47 +230,13 @@ HASH_LENGTH = 16
 
 # --- value rules: (value, dotted field name) -> validated value --------------------------------
 
-def _real(value, name: str) -> float:
-    """A real number from TOML or a dict (strings, bools and None refused)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-            value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}: expected a number, got {value!r}")
-    return float(value)
-
-
-def _positive(value, name: str) -> float:
-    return checks.positive_float(_real(value, name), name)
-
-
-def _nonnegative(value, name: str) -> float:
-    return checks.nonnegative_float(_real(value, name), name)
-
-
-def _finite(value, name: str) -> float:
-    return checks.finite_float(_real(value, name), name)
-
-
-def _rtol(value, name: str) -> float:
-    out = _positive(value, name)
-    if not 1e-14 <= out < 1.0:
-        raise ValueError(f"{name}: must lie in [1e-14, 1), got {out}")
-    return out
-
-
-def _h_max(value, name: str) -> float:
-    out = math.inf if value == "inf" else _real(value, name)
-    if not out > 0.0:
-        raise ValueError(f"{name}: must be > 0 (inf for no limit), got {out}")
-    return out
+_positive = checks.positive_float
+_nonnegative = checks.nonnegative_float
+_finite = checks.finite_float
 
 
 def _method(value, name: str) -> str:
-    if not isinstance(value, str) or value not in STEPPER_METHODS:
-        close = difflib.get_close_matches(str(value), STEPPER_METHODS, n=1, cutoff=0.5)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ValueError(f"{name}: expected one of {', '.join(STEPPER_METHODS)}, got "
-                         f"{value!r}{hint}")
-    return value
+    return checks.choice(value, name, STEPPER_METHODS)
 
 
 def _stiff_below_g(value, name: str) -> float | None:
@@ -295,8 +261,9 @@ def _lam(value, name: str) -> float:
 
 AXIS_RULES = {"G": _positive, "aspect_b": _positive, "aspect_c": _positive,
               "theta0_deg": _finite, "phi0_deg": _finite, "psi0_deg": _finite, "lam": _lam}
-INTEGRATION_RULES = {"t_end": _positive, "rtol": _rtol, "atol": _positive,
-                     "max_steps": checks.positive_int, "h_max": _h_max, "method": _method,
+INTEGRATION_RULES = {"t_end": _positive, "rtol": checks.relative_tolerance, "atol": _positive,
+                     "max_steps": checks.positive_int, "h_max": checks.step_limit,
+                     "method": _method,
                      "stiff_below_G": _stiff_below_g}
 CLASSIFICATION_RULES = {"transient": _nonnegative, "periods": checks.positive_int,
                         "steady_tol": _positive, "steady_hold": _nonnegative,
