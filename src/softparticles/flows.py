@@ -38,13 +38,25 @@ def named_velocity_gradient(flow: str, lam: float | None = None) -> np.ndarray:
     if flow == "mixed":
         if lam is None:
             raise ValueError("lam: the 'mixed' flow needs lam in [-1, 1]")
-        lam = finite_float(lam, "lam")
-        if not -1.0 <= lam <= 1.0:
-            raise ValueError(f"lam: must lie in [-1, 1], got {lam}")
-        return np.array([[0.0, 1.0, 0.0], [lam, 0.0, 0.0], [0.0, 0.0, 0.0]])
+        return mixed_velocity_gradients(np.array([finite_float(lam, "lam")]))[0]
     if lam is not None:
         raise ValueError(f"lam: only the 'mixed' flow takes lam, not {flow!r}")
     return np.array(_NAMED[flow], dtype=float)
+
+
+def mixed_velocity_gradients(lam) -> np.ndarray:
+    """Velocity gradients (m, 3, 3) of the ``"mixed"`` flow, ``[[0, 1, 0], [lam, 0, 0], 0]``.
+
+    Vectorised over ``lam`` (m values in [-1, 1]); valid in 2-D and 3-D as they are.
+    """
+    lam = np.asarray(lam, dtype=float).reshape(-1)
+    outside = ~((lam >= -1.0) & (lam <= 1.0))
+    if outside.any():
+        raise ValueError(f"lam: must lie in [-1, 1], got {lam[outside][0]}")
+    out = np.zeros((lam.size, 3, 3))
+    out[:, 0, 1] = 1.0
+    out[:, 1, 0] = lam
+    return out
 
 
 def check_velocity_gradient(l0, dim: int, name: str = "velocity_gradient") -> np.ndarray:

@@ -191,10 +191,13 @@ def run_dask(spec: dict, out, *, scheduler, spec_text: str | None = None,
     sink.check_target(out, spec, overwrite)  # refuse another study before starting anything
     timeout = CONNECT_TIMEOUT if connect_timeout is None else float(connect_timeout)
     with _connect(target, timeout) as client, sink.writer_lock(out):
-        sink.prepare(out, spec, to_toml(spec) if spec_text is None else spec_text, overwrite)
+        prepared = sink.prepare(out, spec, to_toml(spec) if spec_text is None else spec_text,
+                                overwrite)
+        for line in prepared.messages(out):
+            print(line, file=sys.stderr)
         lay = sampling.layout(spec)
         todo = sink.remaining_chunks(out, spec)
-        todo_cases = sum(stop - start for start, stop in map(lay.bounds, todo))
+        todo_cases = todo.n_cases(lay)
         if todo and not client.nthreads():
             print(f"no Dask workers are connected to {client.scheduler.address} yet: the "
                   "chunks wait until workers join (dask worker ADDRESS)", file=sys.stderr)
@@ -207,15 +210,18 @@ def run_dask(spec: dict, out, *, scheduler, spec_text: str | None = None,
                       dynamic_ncols=True) as bar:
                 _run_chunks(client, spec, out, lay, todo, threads, evaluate, retries, bar)
         except KeyboardInterrupt:
+            sink.finish(out, spec)
             print(f"\ninterrupted: {len(sink.part_files(out))} of {lay.n_chunks} chunks are "
                   f"safely in {out}; the chunks in progress on the cluster were cancelled. Run "
                   "the same command again to resume.", file=sys.stderr)
             raise
         except Exception as exc:
+            sink.finish(out, spec)
             print(f"\nfailed: {type(exc).__name__}: {exc}\n{len(sink.part_files(out))} of "
                   f"{lay.n_chunks} chunks are safely in {out}; fix the cause and run the same "
                   "command again to resume.", file=sys.stderr)
             raise
+        sink.finish(out, spec)
     return out
 
 

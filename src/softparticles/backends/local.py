@@ -80,7 +80,10 @@ def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | N
 
 
 def _prepare_and_run(spec, out, spec_text, threads, overwrite, progress, evaluate) -> None:
-    sink.prepare(out, spec, to_toml(spec) if spec_text is None else spec_text, overwrite)
+    prepared = sink.prepare(out, spec, to_toml(spec) if spec_text is None else spec_text,
+                            overwrite)
+    for line in prepared.messages(out):
+        print(line, file=sys.stderr)
     refine = spec["sampling"]["method"] == "refine"
     try:
         with _numba_threads(threads):
@@ -89,6 +92,7 @@ def _prepare_and_run(spec, out, spec_text, threads, overwrite, progress, evaluat
             else:
                 _run_grid(spec, out, evaluate, threads, progress)
     except KeyboardInterrupt:
+        sink.finish(out, spec)
         if refine:
             saved = sink.level_part_files(out)
             levels = sorted({level for level, _ in saved})
@@ -99,13 +103,14 @@ def _prepare_and_run(spec, out, spec_text, threads, overwrite, progress, evaluat
         print(f"\ninterrupted: {done} are safely in {out}; the chunk in progress was "
               "discarded. Run the same command again to resume.", file=sys.stderr)
         raise
+    sink.finish(out, spec)
 
 
 def _run_grid(spec: dict, out: Path, evaluate, threads, progress: bool) -> None:
     """The chunks of a grid, random or Sobol' study that are not on disk yet."""
     lay = sampling.layout(spec)
     todo = sink.remaining_chunks(out, spec)
-    todo_cases = sum(stop - start for start, stop in map(lay.bounds, todo))
+    todo_cases = todo.n_cases(lay)
     if lay.n_cases > LARGE_STUDY and todo:
         _announce(spec, lay, todo_cases, evaluate, threads)
     with _progress_bar(lay.n_cases, lay.n_cases - todo_cases, spec["study"]["name"],
@@ -139,7 +144,7 @@ def _run_level(spec: dict, out: Path, plan, lay: sampling.Layout, evaluate, thre
     """The chunks of the current level of ``plan`` that are not on disk yet."""
     level, case_ids = plan.level, plan.case_ids()
     todo = sink.remaining_level_chunks(out, spec, level, case_ids, lay)
-    todo_cases = sum(stop - start for start, stop in map(lay.bounds, todo))
+    todo_cases = todo.n_cases(lay)
 
     def chunk_ids(chunk):
         return case_ids[slice(*lay.bounds(chunk))]

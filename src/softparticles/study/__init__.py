@@ -5,8 +5,9 @@
 * :mod:`.refine` -- adaptive refinement of regime boundaries, level by level;
 * :mod:`.schema` -- the columns of the output, with types, units and descriptions;
 * :mod:`.evaluate` -- one chunk's cases through the batch kernel (the seam to the kernels);
-* :mod:`.sink` -- atomic part files, manifest, resume/overwrite, reading back
-  (:func:`load`, :func:`info`).
+* :mod:`.sink` -- atomic part files with checksums, manifest, resume/overwrite, reading
+  back (:func:`load`, :func:`info`);
+* :mod:`.verify` -- checking a dataset file by file (:func:`verify`).
 
 The chunks are run by a backend (:mod:`softparticles.backends`, the layer above this one);
 :func:`softparticles.run_study` (:mod:`softparticles.workflow`) picks the backend and draws
@@ -17,5 +18,6 @@ from __future__ import annotations
 
 from .sink import info, load
 from .spec import read_spec, resolve_output
+from .verify import Verification, verify
 
-__all__ = ["info", "load", "read_spec", "resolve_output"]
+__all__ = ["Verification", "info", "load", "read_spec", "resolve_output", "verify"]

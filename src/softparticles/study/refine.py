@@ -26,10 +26,10 @@ import math
 import numpy as np
 import pandas as pd
 
-from ..flows import resolve_flow
-from .sampling import axis_values, case_frame, flow_entries
+from ..flows import mixed_velocity_gradients
+from .sampling import FlowAxis, axis_values, axis_values_at, case_frame
 from .schema import COORDINATE_COLUMNS
-from .spec import NUMERIC_AXES
+from .spec import NUMERIC_AXES, axis_length
 
 
 @functools.lru_cache(maxsize=16)
@@ -78,14 +78,11 @@ class Lattice:
         self.shape = tuple((n - 1) * self.step + 1 for n in self.coarse_shape)
         self.size = math.prod(self.shape)
         self.outer_axes = tuple(name for name in NUMERIC_AXES[self.dim] if name not in self.axes)
-        self._outer_values = [axis_values(params[name]) for name in self.outer_axes]
-        if "lam" in self.axes:  # the flow is "mixed" alone; each node has its own lam
-            self._flows = (np.array(["mixed"], dtype=object), np.array([np.nan]),
-                           np.zeros((1, 3, 3)))
-        else:
-            self._flows = flow_entries(spec)
-        self.outer_shape = (*(values.size for values in self._outer_values),
-                            len(self._flows[0]))
+        self._outer_ranges = [params[name] for name in self.outer_axes]
+        # With lam refined the flow is "mixed" alone and each node has its own lam.
+        self._flows = None if "lam" in self.axes else FlowAxis(spec)
+        self.outer_shape = (*(axis_length(axis) for axis in self._outer_ranges),
+                            1 if self._flows is None else self._flows.length)
         self.n_slices = math.prod(self.outer_shape)
 
     # --- ids and coordinates ------------------------------------------------------------------
@@ -132,13 +129,17 @@ class Lattice:
         ids = np.asarray(case_ids, dtype=np.int64)
         slices, coords = self.nodes(ids)
         outer = np.unravel_index(slices, self.outer_shape)
-        values = {name: self._outer_values[i][outer[i]] for i, name in enumerate(self.outer_axes)}
+        values = {name: axis_values_at(axis, outer[i])
+                  for i, (name, axis) in enumerate(zip(self.outer_axes, self._outer_ranges,
+                                                       strict=True))}
         values.update({name: self.values(a)[coords[:, a]] for a, name in enumerate(self.axes)})
-        names, lams, gradients = (entries[outer[-1]] for entries in self._flows)
-        if "lam" in self.axes:
+        if self._flows is not None:
+            names, lams, gradients = self._flows.entries(outer[-1])
+        else:
+            names = np.full(len(ids), "mixed", dtype=object)
+            gradients = np.zeros((len(ids), 3, 3))
             lams = values.pop("lam")
-            for lam in np.unique(lams):
-                gradients[lams == lam] = resolve_flow("mixed", float(lam), None, self.dim)
+            gradients = mixed_velocity_gradients(lams)
         return case_frame(ids, values, names, lams, gradients)
 
     def lattice_columns(self, case_ids) -> dict[str, np.ndarray]:

@@ -3,13 +3,16 @@
 (The cases of a ``refine`` study depend on results, level by level: see :mod:`.refine`.)
 
 Everything here is a function of the validated spec (see :mod:`.spec`) and a case or chunk
-index, so any process can build any chunk on its own and memory never depends on the size of
-the study: a grid is indexed with :func:`numpy.unravel_index`, random draws come in fixed
-blocks of :data:`RANDOM_BLOCK` cases, and the Sobol' sequence is fast-forwarded to the chunk.
+index, so any process can build any chunk on its own, and the memory and time a chunk takes do
+not depend on the size of the study: a grid is indexed with :func:`numpy.unravel_index` and
+each axis is evaluated at the chunk's indices only (:func:`axis_values_at`), random draws come
+in fixed blocks of :data:`RANDOM_BLOCK` cases, and the Sobol' sequence is fast-forwarded to
+the chunk.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from typing import NamedTuple
@@ -17,9 +20,9 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-from ..flows import resolve_flow
+from ..flows import mixed_velocity_gradients, resolve_flow
 from .schema import CASE_NAMES
-from .spec import NUMERIC_AXES
+from .spec import MAX_CASES, NUMERIC_AXES, axis_length, flow_axis_length
 
 RANDOM_BLOCK = 65536
 #: Automatic chunk size: at most this many cases per chunk ...
@@ -27,7 +30,9 @@ AUTO_CHUNK_MAX = {2: 2048, 3: 256}
 #: ... and at least this many, aiming at about AUTO_CHUNKS chunks for small studies.
 AUTO_CHUNK_MIN = 64
 AUTO_CHUNKS = 8
-MAX_CASES = 2**62  # case ids are int64
+#: Range axes of at most this many values are built whole (``numpy.linspace`` /
+#: ``numpy.geomspace``, cached); longer ones are evaluated at the indices a chunk needs.
+WHOLE_AXIS_MAX = 2**20
 
 
 class Layout(NamedTuple):
@@ -56,8 +61,8 @@ def n_cases(spec: dict) -> int:
     if method != "grid":
         return spec["sampling"]["n"]
     n = math.prod(grid_shape(spec))
-    if n >= MAX_CASES:
-        raise ValueError(f"parameters: the grid has {n:.3g} cases, more than 2**62")
+    if n > MAX_CASES:  # spec.validate refuses it already; this guards a spec built by hand
+        raise ValueError(f"parameters: the grid has {n:.3g} cases, more than 2**62 - 1")
     return n
 
 
@@ -112,57 +117,127 @@ def spread_cases(spec: dict, count: int) -> pd.DataFrame:
     count = min(count, total)
     if spec["sampling"]["method"] != "grid":
         return cases(spec, 0, count)
-    ids = np.unique(np.linspace(0, total - 1, count).round().astype(np.int64))
-    return _grid_cases(spec, ids)
+    # Python integers: exact for any study size (float64 would round ids beyond 2**53).
+    ids = sorted({(k * (total - 1) + (count - 1) // 2) // max(count - 1, 1)
+                  for k in range(count)})
+    return _grid_cases(spec, np.array(ids, dtype=np.int64))
 
 
 # --- axes -----------------------------------------------------------------------------------
 
 def axis_values(axis) -> np.ndarray:
-    """Grid values of a canonical axis (list or range table)."""
+    """All grid values of a canonical axis (list or range table); see :func:`axis_values_at`."""
     if isinstance(axis, dict):
-        if "log" in axis:
-            return np.geomspace(*axis["log"], axis["n"])
-        return np.linspace(*axis["linear"], axis["n"])
+        return axis_values_at(axis, np.arange(axis["n"]))
     return np.asarray(axis, dtype=float)
+
+
+def axis_values_at(axis, index) -> np.ndarray:
+    """Grid values of a canonical axis at integer indices, without building the whole axis.
+
+    A list axis is indexed. A range table's value ``i`` is that of ``numpy.linspace`` (linear)
+    or ``numpy.geomspace`` (log) with its ``n``: axes of up to :data:`WHOLE_AXIS_MAX` values
+    are built by numpy itself (once, cached); longer ones with numpy's arithmetic applied to
+    the requested indices alone, so a chunk costs the same at any axis length.
+    """
+    index = np.asarray(index, dtype=np.int64)
+    if not isinstance(axis, dict):
+        return np.asarray(axis, dtype=float)[index]
+    kind = "log" if "log" in axis else "linear"
+    low, high = axis[kind]
+    if axis["n"] <= WHOLE_AXIS_MAX:
+        return _whole_axis(kind, low, high, axis["n"])[index]
+    return _range_values_at(kind, low, high, axis["n"], index)
+
+
+@functools.lru_cache(maxsize=64)
+def _whole_axis(kind: str, low: float, high: float, n: int) -> np.ndarray:
+    values = np.geomspace(low, high, n) if kind == "log" else np.linspace(low, high, n)
+    values.flags.writeable = False
+    return values
+
+
+def _linspace_at(start, stop, n: int, index: np.ndarray) -> np.ndarray:
+    """``numpy.linspace(start, stop, n)[index]``, by the same floating-point operations."""
+    delta = np.subtract(stop, start)
+    step = delta / (n - 1)
+    y = index.astype(np.float64)
+    y = y / (n - 1) * delta if step == 0 else y * step
+    y += start
+    y[index == n - 1] = stop
+    return y
+
+
+def _range_values_at(kind: str, low: float, high: float, n: int, index) -> np.ndarray:
+    """``numpy.linspace`` / ``numpy.geomspace`` values at ``index`` (numpy's arithmetic)."""
+    if kind == "linear":
+        return _linspace_at(np.asarray(low), np.asarray(high), n, index)
+    # geomspace: powers of 10 of a linspace of the logarithms, with the ends exact.
+    values = np.power(10.0, _linspace_at(np.log10(np.asarray(low)), np.log10(np.asarray(high)),
+                                         n, index))
+    values[index == 0] = low
+    values[index == n - 1] = high
+    return values
 
 
 def _varies(axis) -> bool:
     return isinstance(axis, dict) or len(axis) > 1
 
 
+class FlowAxis:
+    """The flow axis of a grid (names in order, "mixed" once per lam value, then matrices).
+
+    Its entries are evaluated at indices (:meth:`entries`), so a lam axis of any length costs
+    nothing up front.
+    """
+
+    def __init__(self, spec: dict):
+        params = spec["parameters"]
+        self.dim = spec["study"]["dim"]
+        self.lam_axis = params.get("lam")
+        names = [*params["flow"], *["matrix"] * len(params.get("velocity_gradient", []))]
+        sizes = [axis_length(self.lam_axis) if name == "mixed" else 1 for name in names]
+        self.names = np.array(names, dtype=object)
+        self.starts = np.cumsum([0, *sizes[:-1]]).astype(np.int64)
+        self.length = int(sum(sizes))
+        self.gradients = np.array(
+            [np.zeros((3, 3)) if name == "mixed" else resolve_flow(name, None, None, self.dim)
+             for name in params["flow"]]
+            + [np.asarray(matrix, dtype=float) for matrix in params.get("velocity_gradient", [])])
+
+    def entries(self, index):
+        """Names, lam (NaN unless mixed) and 3x3 gradients of the entries at ``index``."""
+        index = np.asarray(index, dtype=np.int64)
+        block = np.searchsorted(self.starts, index, side="right") - 1
+        names, gradients = self.names[block], self.gradients[block]
+        lams = np.full(index.shape, np.nan)
+        mixed = names == "mixed"
+        if mixed.any():
+            lams[mixed] = axis_values_at(self.lam_axis, index[mixed] - self.starts[block[mixed]])
+            gradients[mixed] = mixed_velocity_gradients(lams[mixed])
+        return names, lams, gradients
+
+
 def flow_entries(spec: dict):
-    """The flow axis of a grid: names, lam (NaN unless mixed) and 3x3 gradients per entry."""
-    params, dim = spec["parameters"], spec["study"]["dim"]
-    names, lams, gradients = [], [], []
-    for flow in params["flow"]:
-        for lam in axis_values(params["lam"]) if flow == "mixed" else [None]:
-            names.append(flow)
-            lams.append(np.nan if lam is None else lam)
-            gradients.append(resolve_flow(flow, None if lam is None else float(lam), None, dim))
-    for matrix in params.get("velocity_gradient", []):
-        names.append("matrix")
-        lams.append(np.nan)
-        gradients.append(np.asarray(matrix, dtype=float))
-    return np.array(names, dtype=object), np.array(lams), np.array(gradients)
+    """All entries of the flow axis of a grid: names, lam (NaN unless mixed), 3x3 gradients."""
+    axis = FlowAxis(spec)
+    return axis.entries(np.arange(axis.length))
 
 
 def grid_shape(spec: dict) -> tuple[int, ...]:
     """Lengths of the grid axes in grid order (numeric axes, then the flow axis)."""
     params = spec["parameters"]
-    lengths = [axis["n"] if isinstance(axis, dict) else len(axis)
-               for axis in (params[name] for name in NUMERIC_AXES[spec["study"]["dim"]])]
-    return (*lengths, len(flow_entries(spec)[0]))
+    lengths = [axis_length(params[name]) for name in NUMERIC_AXES[spec["study"]["dim"]]]
+    return (*lengths, flow_axis_length(params))
 
 
 def _grid_cases(spec: dict, ids: np.ndarray) -> pd.DataFrame:
     params, dim = spec["parameters"], spec["study"]["dim"]
     index = np.unravel_index(ids, grid_shape(spec))
-    values = {name: axis_values(params[name])[index[i]]
+    values = {name: axis_values_at(params[name], index[i])
               for i, name in enumerate(NUMERIC_AXES[dim])}
-    names, lams, gradients = flow_entries(spec)
-    entry = index[-1]
-    return case_frame(ids, values, names[entry], lams[entry], gradients[entry])
+    names, lams, gradients = FlowAxis(spec).entries(index[-1])
+    return case_frame(ids, values, names, lams, gradients)
 
 
 # --- random and Sobol' ------------------------------------------------------------------------
@@ -186,13 +261,7 @@ def _unit_cube(spec: dict, start: int, stop: int) -> np.ndarray:
         return np.empty((m, d))
     seed = spec["sampling"]["seed"]
     if spec["sampling"]["method"] == "sobol":
-        sobol = _sobol_engine(d, seed)
-        if start:
-            sobol.fast_forward(start)
-        with warnings.catch_warnings():
-            # Chunks need not be powers of 2: the points are the same whatever the chunking.
-            warnings.filterwarnings("ignore", message="The balance properties of Sobol")
-            return sobol.random(m)
+        return _sobol_points(d, seed, start, stop)
     out = np.empty((m, d))
     for block in range(start // RANDOM_BLOCK, (stop - 1) // RANDOM_BLOCK + 1):
         first = block * RANDOM_BLOCK
@@ -201,6 +270,33 @@ def _unit_cube(spec: dict, start: int, stop: int) -> np.ndarray:
         lo, hi = max(start, first), min(stop, first + RANDOM_BLOCK)
         out[lo - start:hi - start] = draws[lo - first:hi - first]
     return out
+
+
+def _sobol_points(d: int, seed: int, start: int, stop: int) -> np.ndarray:
+    """Points ``start .. stop-1`` of the scrambled Sobol' sequence of :func:`_sobol_engine`.
+
+    Point ``k`` of scipy's sequence (Gray-code order) is ``shift XOR`` the direction numbers
+    of the set bits of ``gray(k) = k ^ (k >> 1)``, scaled by ``2**-bits``; computing it so
+    costs the same for any ``k``, where ``fast_forward(k)`` steps through all ``k`` points.
+    The scrambled direction numbers and shift are read from the engine; a scipy without them
+    falls back to ``fast_forward`` (same points, slower).
+    """
+    sobol = _sobol_engine(d, seed)
+    directions, shift = getattr(sobol, "_sv", None), getattr(sobol, "_shift", None)
+    if directions is None or shift is None or directions.shape != (d, sobol.bits):
+        if start:
+            sobol.fast_forward(start)
+        with warnings.catch_warnings():
+            # Chunks need not be powers of 2: the points are the same whatever the chunking.
+            warnings.filterwarnings("ignore", message="The balance properties of Sobol")
+            return sobol.random(stop - start)
+    ids = np.arange(start, stop, dtype=np.uint64)
+    gray = ids ^ (ids >> np.uint64(1))
+    quasi = np.repeat(shift[np.newaxis, :].astype(np.uint64), len(ids), axis=0)
+    for bit in range(sobol.bits):
+        has_bit = ((gray >> np.uint64(bit)) & np.uint64(1)).astype(bool)
+        quasi[has_bit] ^= directions[:, bit].astype(np.uint64)
+    return quasi.astype(np.float64) * (1.0 / 2**sobol.bits)
 
 
 def _sobol_engine(d: int, seed: int):
@@ -249,8 +345,7 @@ def _drawn_cases(spec: dict, ids: np.ndarray, unit: np.ndarray) -> pd.DataFrame:
     mixed = names == "mixed"
     if mixed.any():
         lams[mixed] = draw("lam")[mixed]
-        for lam in np.unique(lams[mixed]):
-            gradients[mixed & (lams == lam)] = resolve_flow("mixed", float(lam), None, dim)
+        gradients[mixed] = mixed_velocity_gradients(lams[mixed])
     return case_frame(ids, values, names, lams, gradients)
 
 

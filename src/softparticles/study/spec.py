@@ -211,6 +211,8 @@ METHODS = ("grid", "random", "sobol", "refine")
 REFINE_KEYS = ("axes", "max_depth", "criterion", "tolerance")
 #: Lattice points per refined axis, at most (the finest lattice of a refine study).
 REFINE_MAX_POINTS = 2**20 + 1
+#: Nodes of a refine study's coarse grid (level 0, all slices), at most.
+REFINE_MAX_COARSE = 2**22
 #: Numeric parameter axes in grid order (the flow axis follows them).
 NUMERIC_AXES = {
     2: ("G", "aspect_b", "theta0_deg"),
@@ -225,6 +227,8 @@ _NOT_IN_2D = {"aspect_c": "c axis (set it to 1 or remove it)",
               "phi0_deg": "out-of-plane angle (set it to 0 or remove it)",
               "psi0_deg": "roll angle (set it to 0 or remove it)"}
 SOBOL_MAX_CASES = 2**30
+#: Most cases a study may have: case ids are int64, and chunk arithmetic must not overflow.
+MAX_CASES = 2**62 - 1
 HASH_LENGTH = 16
 
 
@@ -332,6 +336,8 @@ def _sampling(raw: Mapping, dim: int) -> dict:
     n = checks.positive_int(raw["n"], "sampling.n")
     if method == "sobol" and n > SOBOL_MAX_CASES:
         raise ValueError(f"sampling.n: a Sobol' sequence has at most 2**30 points, got {n}")
+    if n > MAX_CASES:
+        raise ValueError(f"sampling.n: at most 2**62 - 1 cases (case ids are int64), got {n}")
     seed = raw.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"sampling.seed: expected an integer >= 0, got {seed!r}")
@@ -390,7 +396,7 @@ def _refine_settings(raw: Mapping, dim: int) -> dict:
     return {**out, "tolerance": tolerance}
 
 
-def _check_refined_axes(sampling: dict, params: dict) -> None:
+def _check_refined_axes(sampling: dict, params: dict, dim: int) -> None:
     """Refined axes are range tables, lam only alone with 'mixed', and the lattice fits."""
     points = []
     for name in sampling["axes"]:
@@ -409,9 +415,20 @@ def _check_refined_axes(sampling: dict, params: dict) -> None:
                              f"{count:,} points, more than 2**20 + 1; lower max_depth or "
                              f"{field}.n")
         points.append(count)
-    if math.prod(points) >= 2**62:
-        raise ValueError(f"sampling.max_depth: the finest lattice has {math.prod(points):.3g} "
-                         "nodes, more than 2**62 (case ids are int64)")
+    outer = [axis_length(params[name]) for name in NUMERIC_AXES[dim]
+             if name not in sampling["axes"]]
+    slices = math.prod(outer) * (1 if "lam" in sampling["axes"] else flow_axis_length(params))
+    if slices * math.prod(points) > MAX_CASES:
+        raise ValueError(f"sampling.max_depth: the finest lattices have "
+                         f"{slices * math.prod(points):.3g} nodes in all ({slices:,} "
+                         "combination(s) of the other axes), more than 2**62 - 1 (case ids "
+                         "are int64); lower max_depth or the number of values")
+    coarse = slices * math.prod(params[name]["n"] for name in sampling["axes"])
+    if coarse > REFINE_MAX_COARSE:
+        raise ValueError(f"sampling.axes: the coarse grid has {coarse:,} nodes ({slices:,} "
+                         "combination(s) of the other axes x the coarse points of the refined "
+                         "ones), more than 2**22: a refinement holds its cells in memory; use "
+                         "fewer values, or sampling.method = 'grid'")
 
 
 def _axis(raw, field: str, method: str, rule):
@@ -525,6 +542,30 @@ def _parameters(raw, dim: int, method: str) -> dict:
     return out
 
 
+def axis_length(axis) -> int:
+    """Number of grid values of a canonical axis (list or range table)."""
+    return axis["n"] if isinstance(axis, Mapping) else len(axis)
+
+
+def flow_axis_length(params: Mapping) -> int:
+    """Entries of the flow axis: one per flow name ("mixed": one per lam value), per matrix."""
+    return (sum(axis_length(params["lam"]) if name == "mixed" else 1 for name in params["flow"])
+            + len(params.get("velocity_gradient", [])))
+
+
+def _check_grid_size(params: Mapping, dim: int) -> None:
+    """A grid must be indexable by int64 case ids: at most :data:`MAX_CASES` cases."""
+    lengths = {name: axis_length(params[name]) for name in NUMERIC_AXES[dim]}
+    lengths["flow"] = flow_axis_length(params)
+    n = math.prod(lengths.values())
+    if n > MAX_CASES:
+        product = " x ".join(f"{name} {length:,}" for name, length in lengths.items()
+                             if length > 1)
+        raise ValueError(f"parameters: the grid has {n:.3g} cases ({product}), more than "
+                         "2**62 - 1, the most that int64 case ids can number; use fewer "
+                         "values or sampling.method = 'random' or 'sobol'")
+
+
 def _settings(raw: Mapping, section: str, defaults: Mapping, rules: Mapping) -> dict:
     _check_keys(raw, tuple(defaults), section)
     return {key: rules[key](raw.get(key, default), f"{section}.{key}")
@@ -606,7 +647,9 @@ def validate(raw: Mapping) -> dict:
     sampling = _sampling(raw.get("sampling", {}), study["dim"])
     parameters = _parameters(raw.get("parameters"), study["dim"], sampling["method"])
     if sampling["method"] == "refine":
-        _check_refined_axes(sampling, parameters)
+        _check_refined_axes(sampling, parameters, study["dim"])
+    elif sampling["method"] == "grid":
+        _check_grid_size(parameters, study["dim"])
     integration = _settings(raw.get("integration", {}), "integration", INTEGRATION_DEFAULTS,
                             INTEGRATION_RULES)
     # The dimension's default, stored explicitly (it selects the stepper of every case).
