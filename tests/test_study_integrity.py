@@ -7,6 +7,7 @@ import hashlib
 import json
 import re
 
+import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
@@ -254,3 +255,54 @@ def test_info_reads_one_part_at_a_time(tmp_path, monkeypatch):
     summary = info(out)
     assert summary["cases_done"] == 480 and sum(summary["regimes"].values()) == 480
     assert max(largest) == 16 and len(largest) == 30
+
+
+KILLED_RUN = """
+import sys, time
+from pathlib import Path
+sys.path.insert(0, {tests!r})
+from softparticles.backends.local import run_local
+from softparticles.study import read_spec
+from study_fakes import TINY_STUDY, fake_evaluate
+
+marker = Path({marker!r})
+
+def slow(cases, *args):
+    marker.touch()
+    time.sleep(0.02)
+    return fake_evaluate(cases, *args)
+
+spec, text = read_spec(TINY_STUDY)
+run_local(spec, {out!r}, spec_text=text, evaluate=slow, progress=False)
+"""
+
+
+def test_sigkill_at_random_moments_loses_and_changes_nothing(tmp_path, reference):
+    """Killed while evaluating, writing a part, its record or the manifest: resumes exactly."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    out, marker = tmp_path / "out", tmp_path / "evaluating"
+    script = KILLED_RUN.format(tests=str(Path(__file__).parent), marker=str(marker),
+                               out=str(out))
+    delays = np.random.default_rng(19).uniform(0.0, 0.25, size=6)
+    progress = []
+    for delay in delays:
+        marker.unlink(missing_ok=True)
+        child = subprocess.Popen([sys.executable, "-c", script], env={**os.environ})
+        while not marker.exists() and child.poll() is None:
+            time.sleep(0.005)
+        time.sleep(delay)
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+        progress.append(len(sink.part_files(out)))
+        if progress[-1] == 5:
+            break
+    assert progress[0] < 5  # killed mid-run, not after the study had finished
+    run(out)
+    assert_same_as_reference(out, reference)
+    assert verify(out).complete
