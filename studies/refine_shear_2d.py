@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 
 import softparticles
-from softparticles.backends.local import format_duration
 from softparticles.study import evaluate as evaluation
 from softparticles.study import load, read_spec, sampling
+from softparticles.study.progress import format_duration
 from softparticles.study.refine import (
     COORDINATE_COLUMNS,
     Lattice,

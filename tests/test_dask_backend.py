@@ -258,10 +258,10 @@ def test_resume_submits_only_the_remaining_chunks(cluster, reference, tmp_path):
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
         local_run(out, evaluate=InterruptOnCall(2))
-    assert parts(out) == ["part-000000.parquet", "part-000001.parquet"]
+    assert parts(out) == ["part-000000.parquet", "part-000004.parquet"]  # run order 0, 4, ...
     evaluate, markers = recorder(tmp_path)
     dask_run(out, cluster, evaluate=evaluate)  # a cluster object: not closed
-    assert [first for first, _, _ in starts(markers)] == [20, 30, 40]
+    assert [first for first, _, _ in starts(markers)] == [10, 20, 30]
     assert_identical(out, reference)
     dask_run(out, cluster, evaluate=evaluate)  # complete: nothing is submitted
     assert len(starts(markers)) == 3

@@ -162,7 +162,7 @@ def test_a_lost_manifest_is_rebuilt_from_the_spec_copy_and_the_study_resumes(
     (out / "_manifest.json").unlink()
     with pytest.warns(UserWarning, match="no _manifest.json; reading it with the spec of its "
                       "_spec.toml"):
-        assert len(load(out)) == 30  # read-only access works meanwhile
+        assert len(load(out)) == 28  # read-only access works meanwhile (chunks 0, 4, 2)
     assert not verify(out).ok  # and verify says the manifest is missing
     calls = InterruptOnCall(-1)
     run(out, evaluate=calls)

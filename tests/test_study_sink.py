@@ -101,12 +101,17 @@ def test_info_counts(reference):
     assert list(summary["regimes"]) == [r for r in REGIME_LABELS if r in summary["regimes"]]
 
 
+#: The chunks of RAW a run has written after 0, 2 and 4 chunks: it takes them in the order
+#: 0, 4, 2, 1, 3 (bit-reversed 0..7, those below 5), so that any prefix spans the study.
+WRITTEN_FIRST = {0: [], 2: [0, 4], 4: [0, 1, 2, 4]}
+
+
 @pytest.mark.parametrize("interrupt_on", [0, 2, 4])
 def test_resume_after_ctrl_c(tmp_path, reference, interrupt_on, capsys):
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
         run(out, evaluate=InterruptOnCall(interrupt_on))
-    assert parts(out) == [f"part-{k:06d}.parquet" for k in range(interrupt_on)]
+    assert parts(out) == [f"part-{k:06d}.parquet" for k in WRITTEN_FIRST[interrupt_on]]
     assert hidden(out) == []
     assert "Run the same command again to resume" in capsys.readouterr().err
     calls = InterruptOnCall(-1)

@@ -9,8 +9,9 @@ import numpy as np
 import pandas as pd
 
 from . import checks
+from .compilation import announce, compiling_message, trajectory_kernel_state
 from .flows import resolve_flow
-from .settings import AUTO_EXPLICIT, METHODS, STEPPER_LABELS, stiff_threshold
+from .settings import METHODS, STEPPER_LABELS, stepper_of, stiff_threshold
 
 SHAPE_TENSOR_METHODS = {"closed_form": 0, "quadrature": 1}
 #: Most output times of one trajectory: each takes about 1 kB while the table is built.
@@ -157,9 +158,7 @@ def simulate(
     method = checks.choice(method, "method", METHODS)
     if stiff_below_G is not None:
         stiff_below_G = checks.nonnegative_float(stiff_below_G, "stiff_below_G")
-    stiff_below_G = stiff_threshold(stiff_below_G, dim)
-    if method == "auto":
-        method = "rodas4" if G < stiff_below_G else AUTO_EXPLICIT
+    method = stepper_of(G, method, stiff_threshold(stiff_below_G, dim))
     stepper = STEPPER_LABELS.index(method)
     extra_row = False  # t_end appended to t_eval only to integrate that far, not reported
     if t_eval is None:
@@ -181,6 +180,8 @@ def simulate(
         if np.min(np.linalg.eigvalsh(finger)) <= 0.0:
             raise ValueError("tau0: I + G tau0 must be positive definite (a neo-Hookean stress)")
 
+    if trajectory_kernel_state(stepper) == "compile":  # say so once, before the wait
+        announce(("trajectory", stepper), compiling_message("trajectory kernel", [method]))
     from .kernels.dopri5 import STATUS_NAMES
     from .kernels.trajectory import integrate_trajectory  # compiled on first use
 

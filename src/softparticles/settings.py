@@ -8,6 +8,8 @@ same rules (:mod:`softparticles.checks`).
 
 from __future__ import annotations
 
+import numpy as np
+
 #: Integration settings and their defaults.
 INTEGRATION_DEFAULTS = {"t_end": 200.0, "rtol": 1e-6, "atol": 1e-9, "max_steps": 500_000,
                         "h_max": float("inf"), "method": "auto", "stiff_below_G": None}
@@ -38,3 +40,14 @@ CLASSIFICATION_DEFAULTS = {
 def stiff_threshold(value, dim: int) -> float:
     """``stiff_below_G`` as given, or the dimension's default when None."""
     return STIFF_BELOW_G[dim] if value is None else float(value)
+
+
+def stepper_of(g, method: str, stiff_below_g: float):
+    """The stepper name of each G under ``method`` (a str for a scalar G, else an array).
+
+    For ``"auto"``: RODAS4 where ``G < stiff_below_g``, :data:`AUTO_EXPLICIT` elsewhere.
+    """
+    if method != "auto":
+        return method if np.ndim(g) == 0 else np.full(np.shape(g), method, dtype=object)
+    names = np.where(np.asarray(g) < stiff_below_g, "rodas4", AUTO_EXPLICIT).astype(object)
+    return str(names) if np.ndim(g) == 0 else names

@@ -41,6 +41,7 @@ import numpy as np
 
 from ..study import evaluate as evaluation
 from ..study import sampling, sink
+from ..study.progress import Progress
 from ..study.spec import to_toml
 
 #: Seconds to wait for a scheduler before giving up (``connect_timeout``).
@@ -152,7 +153,8 @@ def run_dask(spec: dict, out, *, scheduler, spec_text: str | None = None,
     overwrite : bool
         Replace a study already in ``out``.
     progress : bool
-        Show a tqdm progress bar, updated after each chunk is written.
+        Report progress on stderr after each chunk is written
+        (:class:`softparticles.study.progress.Progress`).
     evaluate : callable, optional
         ``evaluate(cases, dim, integration, classification, threads) -> DataFrame``, run on
         the workers, so it must be importable there (or picklable by value);
@@ -202,13 +204,10 @@ def run_dask(spec: dict, out, *, scheduler, spec_text: str | None = None,
             print(f"no Dask workers are connected to {client.scheduler.address} yet: the "
                   "chunks wait until workers join (dask worker ADDRESS)", file=sys.stderr)
 
-        from tqdm import tqdm
-
         try:
-            with tqdm(total=lay.n_cases, initial=lay.n_cases - todo_cases, unit=" cases",
-                      desc=spec["study"]["name"], disable=not progress,
-                      dynamic_ncols=True) as bar:
-                _run_chunks(client, spec, out, lay, todo, threads, evaluate, retries, bar)
+            with Progress(lay.n_cases, lay.n_cases - todo_cases, spec["study"]["name"],
+                          progress) as report:
+                _run_chunks(client, spec, out, lay, todo, threads, evaluate, retries, report)
         except KeyboardInterrupt:
             sink.finish(out, spec)
             print(f"\ninterrupted: {len(sink.part_files(out))} of {lay.n_chunks} chunks are "
@@ -300,12 +299,12 @@ class _Window:
         return self.limit
 
 
-def _run_chunks(client, spec, out, lay, todo, threads, evaluate, retries, bar) -> None:
+def _run_chunks(client, spec, out, lay, todo, threads, evaluate, retries, report) -> None:
     """Submit the chunks of ``todo`` in a window and write each result as it arrives."""
     from distributed import as_completed
 
     prefix = f"softparticles-chunk-{uuid.uuid4().hex[:8]}"  # fresh keys: never mix runs
-    queue = iter(todo)
+    queue = iter(sink.run_order(todo, lay.n_chunks))  # a coarse preview first
     futures = {}  # future -> chunk, for the chunks in flight
     done = as_completed(loop=client.loop)
     window = _Window(client)
@@ -330,7 +329,7 @@ def _run_chunks(client, spec, out, lay, todo, threads, evaluate, retries, bar) -
             frame = future.result()  # raises the task's exception (or KilledWorker)
             future.release()
             sink.write_chunk(out, spec, chunk, frame)
-            bar.update(len(frame))
+            report.update(len(frame))
             del frame
             refill()
     finally:

@@ -13,33 +13,17 @@ from __future__ import annotations
 
 import contextlib
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
-
 from ..study import evaluate as evaluation
-from ..study import sampling, sink
+from ..study import plan, sampling, sink
+from ..study.evaluate import validate_threads
+from ..study.progress import Progress, compile_notice, format_duration
+from ..study.refine import Refinement
 from ..study.spec import to_toml
 
 #: Studies larger than this print their size and an estimated run time first.
 LARGE_STUDY = 1_000_000
-#: Calibration run of a large study: this many cases per thread, after one warm-up case.
-CALIBRATION_CASES_PER_THREAD = 4
-
-
-def validate_threads(threads) -> int | None:
-    """``None``, or an integer from 1 to ``numba.config.NUMBA_NUM_THREADS``."""
-    if threads is None:
-        return None
-    import numba
-
-    limit = numba.config.NUMBA_NUM_THREADS
-    if (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
-            or not 1 <= threads <= limit):
-        raise ValueError(f"threads: must be an integer from 1 to {limit} "
-                         f"(numba.config.NUMBA_NUM_THREADS), got {threads!r}")
-    return int(threads)
 
 
 def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | None = None,
@@ -59,7 +43,8 @@ def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | N
     overwrite : bool
         Replace a study already in ``out``.
     progress : bool
-        Show a tqdm progress bar, updated after each chunk.
+        Report progress on stderr after each chunk: a bar in a terminal or notebook, a plain
+        line every 10 s otherwise (:class:`softparticles.study.progress.Progress`).
     evaluate : callable, optional
         ``evaluate(cases, dim, integration, classification, threads) -> DataFrame``;
         :func:`softparticles.study.evaluate.evaluate_chunk` (looked up at call time) by default.
@@ -113,11 +98,12 @@ def _run_grid(spec: dict, out: Path, evaluate, threads, progress: bool) -> None:
     todo_cases = todo.n_cases(lay)
     if lay.n_cases > LARGE_STUDY and todo:
         _announce(spec, lay, todo_cases, evaluate, threads)
-    with _progress_bar(lay.n_cases, lay.n_cases - todo_cases, spec["study"]["name"],
-                       progress) as bar:
-        _run_chunks(spec, todo, lambda chunk: sampling.chunk_cases(spec, chunk),
+    with Progress(lay.n_cases, lay.n_cases - todo_cases, spec["study"]["name"],
+                  progress) as report:
+        _run_chunks(spec, sink.run_order(todo, lay.n_chunks),
+                    lambda chunk: sampling.chunk_cases(spec, chunk),
                     lambda chunk, results: sink.write_chunk(out, spec, chunk, results),
-                    evaluate, threads, bar)
+                    evaluate, threads, report)
 
 
 def _run_levels(spec: dict, out: Path, evaluate, threads, progress: bool) -> None:
@@ -126,8 +112,6 @@ def _run_levels(spec: dict, out: Path, evaluate, threads, progress: bool) -> Non
     Each level's node set comes from the results of the levels before it as read back from
     disk, so finished levels are replayed from their parts, never re-run.
     """
-    from ..study.refine import Refinement
-
     plan = Refinement(spec)
     levels = []
     while not plan.finished:
@@ -152,25 +136,26 @@ def _run_level(spec: dict, out: Path, plan, lay: sampling.Layout, evaluate, thre
     def write(chunk, results):
         sink.write_level_chunk(out, spec, level, chunk, results, chunk_ids(chunk))
 
-    with _progress_bar(lay.n_cases, lay.n_cases - todo_cases,
-                       f"{spec['study']['name']} L{level}", progress) as bar:
-        _run_chunks(spec, todo, lambda chunk: plan.lattice.cases(chunk_ids(chunk)), write,
-                    evaluate, threads, bar)
+    with Progress(lay.n_cases, lay.n_cases - todo_cases, f"{spec['study']['name']} L{level}",
+                  progress) as report:
+        _run_chunks(spec, sink.run_order(todo, lay.n_chunks),
+                    lambda chunk: plan.lattice.cases(chunk_ids(chunk)), write, evaluate,
+                    threads, report)
 
 
-def _run_chunks(spec: dict, todo, cases_of, write, evaluate, threads, bar) -> None:
-    """Evaluate and write each chunk of ``todo``: ``write(chunk, evaluate(cases_of(chunk)))``."""
-    for chunk in todo:
+def _run_chunks(spec: dict, order, cases_of, write, evaluate, threads, report) -> None:
+    """Evaluate and write each chunk of ``order``: ``write(chunk, evaluate(cases_of(chunk)))``.
+
+    Before the first chunk, says what it will compile (the batch kernel only).
+    """
+    for i, chunk in enumerate(order):
         cases = cases_of(chunk)
+        if i == 0 and evaluation.runs_kernels(evaluate):
+            notice = compile_notice(spec, cases)
+            if notice:
+                report.note(notice)
         write(chunk, evaluation.call_evaluate(evaluate, spec, cases, threads))
-        bar.update(len(cases))
-
-
-def _progress_bar(total: int, initial: int, desc: str, progress: bool):
-    from tqdm import tqdm
-
-    return tqdm(total=total, initial=initial, unit=" cases", desc=desc, disable=not progress,
-                dynamic_ncols=True)
+        report.update(len(cases))
 
 
 @contextlib.contextmanager
@@ -191,28 +176,10 @@ def _numba_threads(threads: int | None):
 
 def _announce(spec: dict, lay: sampling.Layout, todo_cases: int, evaluate, threads) -> None:
     """Print the size of a large study and a run time estimated from a timed calibration run."""
-    import numba
-
-    n_threads = threads or numba.get_num_threads()
-    sample = sampling.spread_cases(spec, CALIBRATION_CASES_PER_THREAD * n_threads)
-    # Untimed: compiles the kernels or loads them from the cache.
-    evaluation.call_evaluate(evaluate, spec, sample.iloc[:1], threads)
-    start = time.perf_counter()
-    evaluation.call_evaluate(evaluate, spec, sample, threads)
-    per_case = (time.perf_counter() - start) / len(sample)
+    estimate = plan.calibrate(spec, evaluate, threads, announce=True)
     print(f"{spec['study']['name']}: {lay.n_cases:,} cases in {lay.n_chunks:,} chunks of "
           f"{lay.chunk_size}, {todo_cases:,} still to run; estimated run time "
-          f"{format_duration(per_case * todo_cases)} on {n_threads} thread(s), from a "
-          f"calibration run of {len(sample)} cases spread over the study (a rough guide: the "
-          "cost per case depends on the regime)", file=sys.stderr)
-
-
-def format_duration(seconds: float) -> str:
-    """``'42 s'``, ``'12 min'``, ``'3.2 h'`` or ``'4.5 days'``."""
-    if seconds < 90:
-        return f"{seconds:.0f} s"
-    if seconds < 90 * 60:
-        return f"{seconds / 60:.0f} min"
-    if seconds < 48 * 3600:
-        return f"{seconds / 3600:.1f} h"
-    return f"{seconds / 86400:.1f} days"
+          f"{format_duration(estimate.seconds_per_case * todo_cases)} on "
+          f"{estimate.threads} thread(s), from a calibration run of {estimate.cases} cases "
+          "spread over the study (a rough guide: the cost per case depends on the regime)",
+          file=sys.stderr)

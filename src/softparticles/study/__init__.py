@@ -7,7 +7,9 @@
 * :mod:`.evaluate` -- one chunk's cases through the batch kernel (the seam to the kernels);
 * :mod:`.sink` -- atomic part files with checksums, manifest, resume/overwrite, reading
   back (:func:`load`, :func:`info`);
-* :mod:`.verify` -- checking a dataset file by file (:func:`verify`).
+* :mod:`.verify` -- checking a dataset file by file (:func:`verify`);
+* :mod:`.plan` -- a run planned without running it (:func:`dry_run`);
+* :mod:`.progress` -- progress bars and lines, and what is compiling.
 
 The chunks are run by a backend (:mod:`softparticles.backends`, the layer above this one);
 :func:`softparticles.run_study` (:mod:`softparticles.workflow`) picks the backend and draws
@@ -16,8 +18,10 @@ the ``[plot]``. Nothing here compiles numba code: only :func:`.evaluate.evaluate
 
 from __future__ import annotations
 
+from .plan import RunPlan, dry_run
 from .sink import info, load
 from .spec import read_spec, resolve_output
 from .verify import Verification, verify
 
-__all__ = ["Verification", "info", "load", "read_spec", "resolve_output", "verify"]
+__all__ = ["RunPlan", "Verification", "dry_run", "info", "load", "read_spec", "resolve_output",
+           "verify"]

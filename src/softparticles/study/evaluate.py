@@ -106,3 +106,28 @@ def call_evaluate(evaluate, spec: dict, cases: pd.DataFrame, threads: int | None
     """
     return evaluate(cases, spec["study"]["dim"], dict(spec["integration"]),
                     dict(spec["classification"]), threads)
+
+
+_KERNEL_EVALUATE = evaluate_chunk
+
+
+def runs_kernels(evaluate) -> bool:
+    """Whether ``evaluate`` is :func:`evaluate_chunk` itself, not a stand-in (a test's).
+
+    Only the real one compiles the batch kernels on first use.
+    """
+    return evaluate is _KERNEL_EVALUATE
+
+
+def validate_threads(threads) -> int | None:
+    """``None``, or an integer from 1 to ``numba.config.NUMBA_NUM_THREADS``."""
+    if threads is None:
+        return None
+    import numba
+
+    limit = numba.config.NUMBA_NUM_THREADS
+    if (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
+            or not 1 <= threads <= limit):
+        raise ValueError(f"threads: must be an integer from 1 to {limit} "
+                         f"(numba.config.NUMBA_NUM_THREADS), got {threads!r}")
+    return int(threads)

@@ -641,6 +641,8 @@ def validate(raw: Mapping) -> dict:
         raise ValueError(f"spec: expected a table of sections, got {type(raw).__name__}")
     _check_keys(raw, SECTIONS, "")
     for name, section in raw.items():
+        if name == "plot" and section is None:  # as validate() returns it: a spec validates
+            continue                            # to itself
         if not isinstance(section, Mapping):
             raise ValueError(f"{name}: expected a table [{name}], got {section!r}")
     study = _study(raw.get("study"))
