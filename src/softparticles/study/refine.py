@@ -29,7 +29,7 @@ import pandas as pd
 from ..flows import mixed_velocity_gradients
 from .sampling import FlowAxis, axis_values, axis_values_at, case_frame
 from .schema import COORDINATE_COLUMNS
-from .spec import NUMERIC_AXES, axis_length
+from .spec import axis_length, case_values, sampled_axes
 
 
 @functools.lru_cache(maxsize=16)
@@ -77,7 +77,9 @@ class Lattice:
         self.coarse_shape = tuple(axis["n"] for axis in self.ranges)
         self.shape = tuple((n - 1) * self.step + 1 for n in self.coarse_shape)
         self.size = math.prod(self.shape)
-        self.outer_axes = tuple(name for name in NUMERIC_AXES[self.dim] if name not in self.axes)
+        self._params = params
+        self.outer_axes = tuple(name for name in sampled_axes(params, self.dim)
+                                if name not in self.axes)
         self._outer_ranges = [params[name] for name in self.outer_axes]
         # With lam refined the flow is "mixed" alone and each node has its own lam.
         self._flows = None if "lam" in self.axes else FlowAxis(spec)
@@ -140,7 +142,8 @@ class Lattice:
             gradients = np.zeros((len(ids), 3, 3))
             lams = values.pop("lam")
             gradients = mixed_velocity_gradients(lams)
-        return case_frame(ids, values, names, lams, gradients)
+        return case_frame(ids, case_values(self._params, self.dim, values), names, lams,
+                          gradients)
 
     def lattice_columns(self, case_ids) -> dict[str, np.ndarray]:
         """The refine columns (:data:`.schema.REFINE_COLUMNS`) of the given case ids, as int64."""

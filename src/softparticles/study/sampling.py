@@ -22,7 +22,14 @@ import pandas as pd
 
 from ..flows import mixed_velocity_gradients, resolve_flow
 from .schema import CASE_NAMES
-from .spec import MAX_CASES, NUMERIC_AXES, axis_length, flow_axis_length
+from .spec import (
+    MAX_CASES,
+    RATIO_AXES,
+    axis_length,
+    case_values,
+    flow_axis_length,
+    sampled_axes,
+)
 
 RANDOM_BLOCK = 65536
 #: Automatic chunk size: at most this many cases per chunk ...
@@ -227,7 +234,7 @@ def flow_entries(spec: dict):
 def grid_shape(spec: dict) -> tuple[int, ...]:
     """Lengths of the grid axes in grid order (numeric axes, then the flow axis)."""
     params = spec["parameters"]
-    lengths = [axis_length(params[name]) for name in NUMERIC_AXES[spec["study"]["dim"]]]
+    lengths = [axis_length(params[name]) for name in sampled_axes(params, spec["study"]["dim"])]
     return (*lengths, flow_axis_length(params))
 
 
@@ -235,9 +242,9 @@ def _grid_cases(spec: dict, ids: np.ndarray) -> pd.DataFrame:
     params, dim = spec["parameters"], spec["study"]["dim"]
     index = np.unravel_index(ids, grid_shape(spec))
     values = {name: axis_values_at(params[name], index[i])
-              for i, name in enumerate(NUMERIC_AXES[dim])}
+              for i, name in enumerate(sampled_axes(params, dim))}
     names, lams, gradients = FlowAxis(spec).entries(index[-1])
-    return case_frame(ids, values, names, lams, gradients)
+    return case_frame(ids, case_values(params, dim, values), names, lams, gradients)
 
 
 # --- random and Sobol' ------------------------------------------------------------------------
@@ -245,7 +252,8 @@ def _grid_cases(spec: dict, ids: np.ndarray) -> pd.DataFrame:
 def _coordinates(spec: dict) -> list[str]:
     """What each coordinate of the unit cube drives, in order (only what varies)."""
     params = spec["parameters"]
-    coords = [name for name in NUMERIC_AXES[spec["study"]["dim"]] if _varies(params[name])]
+    coords = [name for name in sampled_axes(params, spec["study"]["dim"])
+              if _varies(params[name])]
     if len(params["flow"]) + len(params.get("velocity_gradient", [])) > 1:
         coords.append("flow")
     if "lam" in params and _varies(params["lam"]):
@@ -330,7 +338,7 @@ def _drawn_cases(spec: dict, ids: np.ndarray, unit: np.ndarray) -> pd.DataFrame:
         axis = params[name]
         return _draw(axis, column[name]) if name in column else np.full(m, axis[0])
 
-    values = {name: draw(name) for name in NUMERIC_AXES[dim]}
+    values = case_values(params, dim, {name: draw(name) for name in sampled_axes(params, dim)})
     matrices = params.get("velocity_gradient", [])
     option_names = np.array([*params["flow"], *["matrix"] * len(matrices)], dtype=object)
     option_gradients = np.array(
@@ -352,7 +360,8 @@ def _drawn_cases(spec: dict, ids: np.ndarray, unit: np.ndarray) -> pd.DataFrame:
 def case_frame(ids, values: dict, flows, lams, gradients) -> pd.DataFrame:
     """Assemble the case table in the column order of CASE_COLUMNS (2-D defaults filled).
 
-    ``values`` maps numeric axis names to per-case arrays (2-D: without the 3-D-only axes);
+    ``values`` maps numeric axis names to per-case arrays (2-D: without the 3-D-only axes;
+    with the ratio axes a study gives, which become columns after CASE_COLUMNS);
     ``flows``, ``lams`` and ``gradients`` (3x3 each) are per case too.
     """
     m = len(ids)
@@ -367,4 +376,7 @@ def case_frame(ids, values: dict, flows, lams, gradients) -> pd.DataFrame:
     for i in range(3):
         for j in range(3):
             columns[f"L0_{i + 1}{j + 1}"] = np.ascontiguousarray(gradients[:, i, j])
-    return pd.DataFrame({name: columns[name] for name in CASE_NAMES})
+    ratios = [ratio for ratio in RATIO_AXES if ratio in values]
+    for ratio in ratios:
+        columns[ratio] = np.asarray(values[ratio], dtype=float)
+    return pd.DataFrame({name: columns[name] for name in (*CASE_NAMES, *ratios)})

@@ -1,9 +1,18 @@
 """The output schema of a study: columns, their types, units and descriptions, and labels.
 
-A part file holds the case columns (:data:`CASE_COLUMNS`, what was asked) followed by the
-summary columns (:data:`SUMMARY_COLUMNS`, what the batch kernel found) and, for a ``refine``
-study, :data:`REFINE_COLUMNS`. Every column is int64, float64, bool or string (NaN, not
+A part file holds the case columns (:data:`CASE_COLUMNS`, what was asked, and the
+:data:`RATIO_COLUMNS` of the ratio axes a study gives) followed by the summary columns
+(:data:`SUMMARY_COLUMNS`, what the batch kernel found) and, for a ``refine`` study,
+:data:`REFINE_COLUMNS`. Every column is int64, float64, bool or string (NaN, not
 null, for undefined floats) and carries ``units`` and ``description`` metadata.
+
+Units (:data:`UNIT_NAMES`): ``1`` dimensionless, ``deg`` and ``rad`` angles, none (``""``)
+for labels and counts. Time is measured in units of ``1/rate``, where *rate* is the flow's
+rate: the shear rate gamma-dot of simple shear, the extension rate of an extensional flow
+(every named flow is at unit rate; an explicit velocity gradient sets its own scale). So
+times (``t_stop``, ``period``, ...) are in ``1/rate`` and rates (``L0_ij``,
+``log_aspect_rate``) in ``rate``, ``rad*rate`` for ``theta_rate``; ``G = mu_f rate / eta_s``
+uses the same rate.
 """
 
 from __future__ import annotations
@@ -13,6 +22,8 @@ import pyarrow as pa
 
 from ..settings import STEPPER_LABELS
 
+#: Every unit a column may have (see the module docstring).
+UNIT_NAMES = ("", "1", "deg", "rad", "1/rate", "rate", "rad*rate")
 #: Version of the part-file layout, stored in every part and the manifest.
 SCHEMA_VERSION = 1
 
@@ -27,7 +38,7 @@ CASE_COLUMNS = (
     ("psi0_deg", "float64", "deg", "initial roll of b, c about a (3-D)"),
     ("flow", "string", "", "flow name, or 'matrix' for an explicit velocity gradient"),
     ("lam", "float64", "1", "flow-type parameter of 'mixed' (NaN otherwise)"),
-    *((f"L0_{i}{j}", "float64", "1/time", f"velocity gradient du_{i}/dx_{j}")
+    *((f"L0_{i}{j}", "float64", "rate", f"velocity gradient du_{i}/dx_{j}")
       for i in (1, 2, 3) for j in (1, 2, 3)),
 )
 
@@ -61,8 +72,8 @@ SUMMARY_COLUMNS = (
     ("N1_mean", "float64", "1", "window average of the first normal stress difference (5.7)"),
     ("N2_mean", "float64", "1", "window average of the second normal stress difference (5.7)"),
     ("window_start", "float64", "1/rate", "start of the analysis window"),
-    ("theta_rate", "float64", "rad/time", "mean d theta/dt over the window (< 0: tumbling)"),
-    ("log_aspect_rate", "float64", "1/time", "mean d ln(a_max/a_min)/dt over the window"),
+    ("theta_rate", "float64", "rad*rate", "mean d theta/dt over the window (< 0: tumbling)"),
+    ("log_aspect_rate", "float64", "rate", "mean d ln(a_max/a_min)/dt over the window"),
     ("aspect_max", "float64", "1", "largest a_max/a_min reached"),
     ("steady_residual", "float64", "1", "final max |dy/dt| / (1 + |y|) of the state"),
     ("amp_ratio", "float64", "1", "last/previous theta oscillation amplitude (damping test)"),
@@ -84,6 +95,13 @@ SUMMARY_COLUMNS = (
     ("n_rejected", "int64", "", "rejected steps"),
     ("n_rhs", "int64", "", "right-hand-side evaluations"),
     ("stepper", "string", "", "dop853, dopri5 or rodas4 (integration.method, stiff_below_G)"),
+)
+
+#: Case columns of a study that gives an axis as a ratio >= 1 (``parameters.a_over_b``), after
+#: :data:`CASE_COLUMNS`; ``aspect_b`` / ``aspect_c`` then hold their reciprocals.
+RATIO_COLUMNS = (
+    ("a_over_b", "float64", "1", "initial a/b (>= 1), as given; aspect_b = 1/a_over_b"),
+    ("a_over_c", "float64", "1", "initial a/c (>= 1), as given; aspect_c = 1/a_over_c"),
 )
 
 #: Extra columns of a refine study's rows (the k coordinate only with three refined axes).
@@ -113,8 +131,9 @@ def arrow_schema(columns) -> pa.Schema:
 
 #: The Arrow schema of every part file (without the per-part key-value metadata).
 SCHEMA = arrow_schema(COLUMNS)
-UNITS = {name: units for name, _, units, _ in (*COLUMNS, *REFINE_COLUMNS)}
-DESCRIPTIONS = {name: description for name, _, _, description in (*COLUMNS, *REFINE_COLUMNS)}
+UNITS = {name: units for name, _, units, _ in (*COLUMNS, *RATIO_COLUMNS, *REFINE_COLUMNS)}
+DESCRIPTIONS = {name: description
+                for name, _, _, description in (*COLUMNS, *RATIO_COLUMNS, *REFINE_COLUMNS)}
 
 
 def is_refine(spec: dict) -> bool:
@@ -127,16 +146,34 @@ def refine_columns(spec: dict) -> tuple:
     return REFINE_COLUMNS[:1 + len(spec["sampling"]["axes"])]
 
 
+def ratio_columns_of(spec: dict) -> tuple:
+    """The :data:`RATIO_COLUMNS` of the ratio axes a spec gives."""
+    return tuple(column for column in RATIO_COLUMNS if column[0] in spec["parameters"])
+
+
+def case_columns_of(spec: dict) -> tuple:
+    """Case column definitions of a study: :data:`CASE_COLUMNS`, plus its ratio columns."""
+    return (*CASE_COLUMNS, *ratio_columns_of(spec))
+
+
 def columns_of(spec: dict) -> tuple:
-    """Column definitions of a study's parts: :data:`COLUMNS`, plus the refine columns."""
-    return (*COLUMNS, *refine_columns(spec)) if is_refine(spec) else COLUMNS
+    """Column definitions of a study's parts: :data:`COLUMNS`, or with its extra columns.
+
+    The ratio columns follow the case columns, the refine columns the summary columns.
+    """
+    extra, refine = ratio_columns_of(spec), refine_columns(spec) if is_refine(spec) else ()
+    if not extra and not refine:
+        return COLUMNS
+    return (*CASE_COLUMNS, *extra, *SUMMARY_COLUMNS, *refine)
 
 
 def schema_of(spec: dict) -> pa.Schema:
-    """Arrow schema of a study's parts: :data:`SCHEMA`, plus the refine columns."""
-    return arrow_schema(columns_of(spec)) if is_refine(spec) else SCHEMA
+    """Arrow schema of a study's parts: :data:`SCHEMA`, or with its extra columns."""
+    columns = columns_of(spec)
+    return SCHEMA if columns is COLUMNS else arrow_schema(columns)
 
 
-__all__ = ["CASE_COLUMNS", "COLUMNS", "DESCRIPTIONS", "REFINE_COLUMNS", "REGIME_LABELS",
+__all__ = ["CASE_COLUMNS", "COLUMNS", "DESCRIPTIONS", "RATIO_COLUMNS", "REFINE_COLUMNS",
+           "REGIME_LABELS",
            "SCHEMA", "SCHEMA_VERSION", "STATUS_LABELS", "STEPPER_LABELS", "SUMMARY_COLUMNS",
            "UNITS", "columns_of", "schema_of"]

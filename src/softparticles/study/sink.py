@@ -756,7 +756,7 @@ def to_table(frame: pd.DataFrame, metadata: dict | None = None, columns=COLUMNS)
 def write_chunk(out, spec: dict, chunk: int, frame: pd.DataFrame) -> Path:
     """Check a chunk's results and write them atomically to ``out/part-{chunk:06d}.parquet``."""
     start, stop = layout(spec).bounds(chunk)
-    table = to_table(frame, part_metadata(spec, chunk))
+    table = to_table(frame, part_metadata(spec, chunk), columns_of(spec))
     ids = table.column("case_id").to_numpy()
     if not np.array_equal(ids, np.arange(start, stop)):
         got = f", case ids {ids[0]}..{ids[-1]}" if len(ids) else ""

@@ -17,8 +17,9 @@ are errors, so a typo is never silently ignored. This example is a valid study o
 
     [parameters]                  # each axis: a number, a list, or a range table
     G = { log = [1e-2, 10.0], n = 40 }         # required; viscous/elastic stress ratio, > 0
-    aspect_b = { linear = [0.1, 1.0], n = 30 } # initial b/a, > 0 (default 1)
-    aspect_c = 1.0                # initial c/a, > 0 (3-D only; default 1)
+    aspect_b = { linear = [0.1, 1.0], n = 30 } # initial b/a, > 0 (default 1), or instead:
+    # a_over_b = { log = [1.0, 10.0], n = 30 } # initial a/b >= 1 (see "Shapes" below)
+    aspect_c = 1.0                # initial c/a, > 0 (3-D only; default 1); "aspect_b": c = b
     theta0_deg = [0.0, 45.0]      # initial azimuth of axis a in the x1-x2 plane (default 0)
     phi0_deg = 0.0                # initial elevation of a towards x3 (3-D only; default 0)
     psi0_deg = 0.0                # initial roll of b, c about a (3-D only; default 0)
@@ -79,6 +80,28 @@ Parameter axes
 
 In 2-D, ``aspect_c`` may only be absent or 1 and ``phi0_deg``/``psi0_deg`` only absent or 0;
 the case table then has ``aspect_c = NaN`` and ``phi0_deg = psi0_deg = 0``.
+
+A grid has at most ``2**62 - 1`` cases (case ids are int64), and so has a random or Sobol'
+study (Sobol': at most ``2**30``); a larger one is refused when the spec is read. Up to that,
+the size of a study costs nothing up front: each chunk's cases are computed from their
+indices alone, in the same time and memory at any size.
+
+Shapes: ratios and tied axes
+~~~~~~~~~~~~~~~~~~~~~~~~~~~~
+* ``a_over_b`` gives the shape as the aspect ratio a/b >= 1 (a the long axis), in place of
+  ``aspect_b`` = b/a, which is then its reciprocal in every case: ``a_over_b = { log = [1.0,
+  10.0], n = 20 }`` is b/a from 1 down to 0.1. ``a_over_c`` likewise replaces ``aspect_c``
+  (3-D). It is an axis like any other (a number, a list or a range table; refinable), takes
+  the place of the axis it replaces in the grid order, and the case table keeps both: the
+  column ``a_over_b`` (after ``L0_33``) and ``aspect_b = 1 / a_over_b``. Giving both
+  ``aspect_b`` and ``a_over_b`` is an error.
+* A tied axis takes the value of another axis of its kind in every case, instead of being an
+  axis of its own: ``aspect_c = "aspect_b"`` gives a prolate family (c = b) of as many cases
+  as ``aspect_b`` has values, where two ranges would form a cartesian product. Aspect axes
+  tie to aspect axes (``aspect_b``, ``aspect_c``), angles to angles (``theta0_deg``,
+  ``phi0_deg``, ``psi0_deg``); an axis given as a ratio can be the target (``a_over_b =
+  [2.0, 4.0]`` with ``aspect_c = "aspect_b"``: prolate spheroids of a/b = a/c = 2 and 4),
+  a tied axis cannot, and neither can be refined itself.
 
 Flows
 ~~~~~
@@ -163,11 +186,22 @@ evaluating only the cases near them. This example resolves the (G, b/a) plane li
 
 Output and resuming
 ~~~~~~~~~~~~~~~~~~~
-The results go to ``OUT/part-NNNNNN.parquet``, one file per chunk of ``chunk_size`` cases;
+The results go to ``OUT/part-NNNNNN.parquet``, one file per chunk of ``chunk_size`` cases
+(columns, types and units: :mod:`softparticles.study.schema`; times in units of ``1/rate``);
 ``chunk_size = 0`` means ``clamp(ceil(n_cases / 8) rounded up to a multiple of 64, 64,
 2048)`` in 2-D (256 instead of 2048 in 3-D), a function of the spec only. Rerunning the
 same study resumes. The spec hash covers every field except ``study.output``, so moving the
 output with ``--out`` keeps the hash, while any other change makes it a different study.
+Chunks run in bit-reversed order (0, n/2, n/4, 3n/4, ...), so a study interrupted or still
+running already covers its whole range coarsely; the part of chunk ``k`` is
+``part-{k:06d}.parquet`` whatever the order, and its content does not depend on it.
+
+The manifest ``OUT/_manifest.json`` records the row count and SHA-256 of every part. A run
+checks every part against it before counting the study as done and recomputes a damaged
+one; a lost or unreadable manifest is rebuilt from ``OUT/_spec.toml`` and the parts that
+read back intact. :func:`softparticles.study.verify` checks a dataset without changing it,
+and :func:`softparticles.study.dry_run` says what a run would do (cases, chunks, time, disk)
+without doing it.
 A ``refine`` study writes ``OUT/part-L{level:02d}-{chunk:06d}.parquet`` instead; a rerun
 recomputes each level's nodes from the results of the levels before it on disk, keeps the
 finished chunks and levels, and continues where the run stopped.
@@ -218,8 +252,14 @@ NUMERIC_AXES = {
     2: ("G", "aspect_b", "theta0_deg"),
     3: ("G", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg", "psi0_deg"),
 }
-PARAMETER_KEYS = ("G", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg", "psi0_deg", "flow",
-                  "lam", "velocity_gradient")
+#: Axes given as the ratio users quote, a/b (or a/c) >= 1, in place of the axis ``aspect_b``
+#: = b/a (``aspect_c`` = c/a) that is its reciprocal; the case table then has both columns.
+RATIO_AXES = {"a_over_b": "aspect_b", "a_over_c": "aspect_c"}
+#: Axes that may be tied to another of their group (``aspect_c = "aspect_b"``): a tied axis
+#: takes that axis's value in every case instead of being an axis of its own.
+TIE_GROUPS = (("aspect_b", "aspect_c"), ("theta0_deg", "phi0_deg", "psi0_deg"))
+PARAMETER_KEYS = ("G", "aspect_b", "aspect_c", "a_over_b", "a_over_c", "theta0_deg",
+                  "phi0_deg", "psi0_deg", "flow", "lam", "velocity_gradient")
 AXIS_DEFAULTS = {"aspect_b": 1.0, "aspect_c": 1.0, "theta0_deg": 0.0, "phi0_deg": 0.0,
                  "psi0_deg": 0.0}
 #: What a 2-D study lacks, for the error message when a 3-D-only axis is set.
@@ -263,8 +303,18 @@ def _lam(value, name: str) -> float:
     return out
 
 
+def _ratio(value, name: str) -> float:
+    out = _positive(value, name)
+    if out < 1.0:
+        axis = RATIO_AXES[name.rpartition(".")[2]]
+        raise ValueError(f"{name}: must be >= 1 (a is the longer axis; give {axis} for a "
+                         f"shorter one), got {out}")
+    return out
+
+
 AXIS_RULES = {"G": _positive, "aspect_b": _positive, "aspect_c": _positive,
-              "theta0_deg": _finite, "phi0_deg": _finite, "psi0_deg": _finite, "lam": _lam}
+              "a_over_b": _ratio, "a_over_c": _ratio, "theta0_deg": _finite,
+              "phi0_deg": _finite, "psi0_deg": _finite, "lam": _lam}
 INTEGRATION_RULES = {"t_end": _positive, "rtol": checks.relative_tolerance, "atol": _positive,
                      "max_steps": checks.positive_int, "h_max": checks.step_limit,
                      "method": _method,
@@ -353,7 +403,8 @@ def refine_criteria() -> tuple[str, ...]:
 def _refine_settings(raw: Mapping, dim: int) -> dict:
     """axes, max_depth, criterion (and tolerance) of method 'refine'."""
     axes = raw.get("axes")
-    allowed = (*NUMERIC_AXES[dim], "lam")
+    allowed = (*NUMERIC_AXES[dim], *(r for r, a in RATIO_AXES.items() if a in NUMERIC_AXES[dim]),
+               "lam")
     if axes is None:
         raise ValueError("sampling.axes: required by method 'refine' (the 2 or 3 parameter "
                          "axes to refine, e.g. [\"G\", \"aspect_b\"])")
@@ -401,6 +452,12 @@ def _check_refined_axes(sampling: dict, params: dict, dim: int) -> None:
     points = []
     for name in sampling["axes"]:
         field = f"parameters.{name}"
+        if name not in (*sampled_axes(params, dim), "lam"):
+            instead = (_RATIO_OF[name] if _RATIO_OF.get(name) in params else
+                       params[name] if isinstance(params.get(name), str) else
+                       RATIO_AXES.get(name))
+            raise ValueError(f"sampling.axes: {name!r} is not an axis of this study's "
+                             f"parameters; refine {instead!r}, the axis given for it")
         if name == "lam" and (params["flow"] != ["mixed"] or "velocity_gradient" in params):
             raise ValueError("sampling.axes: 'lam' can only be refined when parameters.flow = "
                              "'mixed' is the only flow (no other flow, no velocity_gradient)")
@@ -415,7 +472,7 @@ def _check_refined_axes(sampling: dict, params: dict, dim: int) -> None:
                              f"{count:,} points, more than 2**20 + 1; lower max_depth or "
                              f"{field}.n")
         points.append(count)
-    outer = [axis_length(params[name]) for name in NUMERIC_AXES[dim]
+    outer = [axis_length(params[name]) for name in sampled_axes(params, dim)
              if name not in sampling["axes"]]
     slices = math.prod(outer) * (1 if "lam" in sampling["axes"] else flow_axis_length(params))
     if slices * math.prod(points) > MAX_CASES:
@@ -529,17 +586,91 @@ def _parameters(raw, dim: int, method: str) -> dict:
     _check_keys(raw, PARAMETER_KEYS, "parameters")
     if "G" not in raw:
         raise ValueError("parameters.G: required (viscous/elastic stress ratio, > 0)")
-    out = {name: _axis(raw.get(name, AXIS_DEFAULTS.get(name)), f"parameters.{name}", method,
-                       AXIS_RULES[name])
-           for name in NUMERIC_AXES[dim]}
     if dim == 2:
         for name, missing in _NOT_IN_2D.items():
             field = f"parameters.{name}"
-            if name in raw and _axis(raw[name], field, method, AXIS_RULES[name]) != [
-                    AXIS_DEFAULTS[name]]:
+            if name in raw and (isinstance(raw[name], str) or _axis(
+                    raw[name], field, method, AXIS_RULES[name]) != [AXIS_DEFAULTS[name]]):
                 raise ValueError(f"{field}: a 2-D study has no {missing}")
+        if "a_over_c" in raw:
+            raise ValueError(f"parameters.a_over_c: a 2-D study has no {_NOT_IN_2D['aspect_c']}")
+    out = {}
+    for name in NUMERIC_AXES[dim]:
+        ratio = _RATIO_OF.get(name)
+        if ratio in raw:
+            if name in raw:
+                raise ValueError(f"parameters.{ratio}: gives {name} as its reciprocal; set "
+                                 f"{name} or {ratio}, not both")
+            out[ratio] = _axis(raw[ratio], f"parameters.{ratio}", method, AXIS_RULES[ratio])
+            continue
+        value = raw.get(name, AXIS_DEFAULTS.get(name))
+        if isinstance(value, str) and any(name in group for group in TIE_GROUPS):
+            out[name] = _tie(name, value, raw, dim)
+        else:
+            out[name] = _axis(value, f"parameters.{name}", method, AXIS_RULES[name])
     out.update(_flow_axis(raw, dim, method))
     return out
+
+
+_RATIO_OF = {axis: ratio for ratio, axis in RATIO_AXES.items()}
+
+
+def _tie(name: str, target: str, raw: Mapping, dim: int) -> str:
+    """``name = "target"``: ``name`` takes the value of ``target`` in every case."""
+    field = f"parameters.{name}"
+    group = next(group for group in TIE_GROUPS if name in group)
+    allowed = [other for other in group if other != name and other in NUMERIC_AXES[dim]]
+    if target not in allowed:
+        close = difflib.get_close_matches(target, allowed, n=1, cutoff=0.5)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        try:
+            float(target)
+            hint = " (a number must be written without quotes)"
+        except ValueError:
+            pass
+        raise ValueError(f"{field}: a string ties the axis to another one, which must be "
+                         f"one of {', '.join(allowed) or 'none in this dimension'}; got "
+                         f"{target!r}{hint}")
+    if isinstance(raw.get(target), str):
+        raise ValueError(f"{field}: tied to {target!r}, which is itself tied to "
+                         f"{raw[target]!r}; tie both to {raw[target]!r}")
+    return target
+
+
+def sampled_axes(params: Mapping, dim: int) -> tuple[str, ...]:
+    """The numeric axes that are sampled, in grid order (the flow axis follows them).
+
+    Each axis of :data:`NUMERIC_AXES`, or the ratio given in its place (``a_over_b`` for
+    ``aspect_b``); a tied axis is left out: it follows the axis it names.
+    """
+    out = []
+    for name in NUMERIC_AXES[dim]:
+        if _RATIO_OF.get(name) in params:
+            out.append(_RATIO_OF[name])
+        elif not isinstance(params[name], str):
+            out.append(name)
+    return tuple(out)
+
+
+def ratio_columns(params: Mapping) -> tuple[str, ...]:
+    """The ratio axes a study gives (``a_over_b``, ``a_over_c``), in that order."""
+    return tuple(ratio for ratio in RATIO_AXES if ratio in params)
+
+
+def case_values(params: Mapping, dim: int, sampled: Mapping) -> dict:
+    """Per-case values of every numeric case column from those of the sampled axes.
+
+    An axis given as a ratio is its reciprocal (``aspect_b = 1 / a_over_b``); a tied axis
+    has the values of the axis it names. The ratios are kept as columns of their own.
+    """
+    values = dict(sampled)
+    for ratio, axis in RATIO_AXES.items():
+        if ratio in values:
+            values[axis] = 1.0 / values[ratio]
+    for name in NUMERIC_AXES[dim]:
+        if name in params and isinstance(params[name], str):
+            values[name] = values[params[name]]
+    return values
 
 
 def axis_length(axis) -> int:
@@ -555,7 +686,7 @@ def flow_axis_length(params: Mapping) -> int:
 
 def _check_grid_size(params: Mapping, dim: int) -> None:
     """A grid must be indexable by int64 case ids: at most :data:`MAX_CASES` cases."""
-    lengths = {name: axis_length(params[name]) for name in NUMERIC_AXES[dim]}
+    lengths = {name: axis_length(params[name]) for name in sampled_axes(params, dim)}
     lengths["flow"] = flow_axis_length(params)
     n = math.prod(lengths.values())
     if n > MAX_CASES:
@@ -572,12 +703,12 @@ def _settings(raw: Mapping, section: str, defaults: Mapping, rules: Mapping) -> 
             for key, default in defaults.items()}
 
 
-def _plot(raw) -> dict | None:
+def _plot(raw, extra_columns=()) -> dict | None:
     """The optional [plot] section: a phase diagram drawn after the run."""
     if raw is None:
         return None
     _check_keys(raw, (*PLOT_DEFAULTS, *PLOT_SWITCHES), "plot")
-    columns = [c[0] for c in (*CASE_COLUMNS, *SUMMARY_COLUMNS)]
+    columns = [c[0] for c in (*CASE_COLUMNS, *SUMMARY_COLUMNS)] + list(extra_columns)
     out = {}
     for key in PLOT_SWITCHES:
         if key in raw:
@@ -663,7 +794,8 @@ def validate(raw: Mapping) -> dict:
                          f"({integration['t_end']}), got {classification['transient']}")
     return {"study": study, "parameters": parameters, "sampling": sampling,
             "integration": integration, "classification": classification,
-            "output": _output(raw.get("output", {})), "plot": _plot(raw.get("plot"))}
+            "output": _output(raw.get("output", {})),
+            "plot": _plot(raw.get("plot"), ratio_columns(parameters))}
 
 
 def read_spec(source) -> tuple[dict, str]:
@@ -788,7 +920,13 @@ def describe(spec: dict) -> list[tuple[str, str]]:
         how = f"{method}, {sampling['n']:,} cases, seed {sampling['seed']}"
     lines = [("study", f"{study['name']} ({study['dim']}-D)"), ("sampling", how)]
     for name in (*NUMERIC_AXES[study["dim"]], "lam"):
-        if name in params:
+        ratio = _RATIO_OF.get(name)
+        if ratio in params:
+            lines.append((ratio, _describe_axis(params[ratio], method, ratio in refined)
+                          + f" ({name} = 1/{ratio})"))
+        elif isinstance(params.get(name), str):
+            lines.append((name, f"same as {params[name]} in every case"))
+        elif name in params:
             lines.append((name, _describe_axis(params[name], method, name in refined)))
     flows = list(params["flow"])
     if "velocity_gradient" in params:
