@@ -1,5 +1,8 @@
 """The package's layers (pyproject.toml, [tool.importlinter]) hold: imports point down only."""
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -9,15 +12,20 @@ import softparticles
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_the_import_contracts_are_kept(capsys):
-    lint = pytest.importorskip("importlinter.cli")
+def test_the_import_contracts_are_kept():
+    pytest.importorskip("importlinter")
     # The contracts are checked on the sources under test, not on another installed copy.
     assert Path(softparticles.__file__).resolve().is_relative_to(ROOT / "src")
-    code = lint.lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True,
-                             no_logo=True)
-    report = capsys.readouterr().out
-    assert code == 0, report
-    assert "0 broken" in report
+    # In a process of its own: lint-imports reconfigures logging (disabling other loggers).
+    script = ("import sys; from importlinter.cli import lint_imports; "
+              f"sys.exit(lint_imports(config_filename={str(ROOT / 'pyproject.toml')!r}, "
+              "no_cache=True, no_logo=True))")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT / "src"), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                            env=env, cwd=ROOT, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "0 broken" in result.stdout
 
 
 def test_the_contracts_name_every_layer_that_exists():

@@ -112,6 +112,8 @@ def _write(text):
 @pytest.mark.parametrize(("changes", "message"), [
     ({"a_over_b": 0.5, "aspect_b": None}, "parameters.a_over_b: must be >= 1 (a is the "
      "longer axis; give aspect_b for a shorter one), got 0.5"),
+    ({"a_over_b": {"log": [0.5, 2.0], "n": 3}, "aspect_b": None}, "parameters.a_over_b.log: "
+     "must be >= 1 (a is the longer axis; give aspect_b for a shorter one), got 0.5"),
     ({"a_over_b": 2.0}, "parameters.a_over_b: gives aspect_b as its reciprocal; set aspect_b "
      "or a_over_b, not both"),
     ({"aspect_c": "aspect_d"}, "parameters.aspect_c: a string ties the axis to another one, "

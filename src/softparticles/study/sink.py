@@ -167,7 +167,10 @@ def finish(out, spec: dict) -> None:
     out = Path(out)
     if not (out / JOURNAL_NAME).exists():
         return
-    content = _read_manifest_file(out)
+    try:
+        content = _read_manifest_file(out)
+    except ManifestError:  # damaged meanwhile: the journal stays, and the next run rebuilds
+        return
     content["parts"] = _present_records(out)
     _write_manifest(out, content)
 
@@ -468,7 +471,8 @@ def prepare(out, spec: dict, spec_text: str, overwrite: bool = False) -> Prepara
         for temp in out.glob(pattern):
             temp.unlink(missing_ok=True)
     grid_parts, level_parts = part_files(out), level_part_files(out)
-    records = read_manifest(out)["parts"] if mode == "resume" else {}
+    records = (read_manifest(out)["parts"] if mode == "resume" else
+               journal_records(out) if mode == "rebuild" else {})
     progress = read_manifest(out).get("refine", {}) if mode == "resume" else {}
     removed, kept, verified = [], {}, 0
     if mode != "overwrite":

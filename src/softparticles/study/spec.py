@@ -306,7 +306,7 @@ def _lam(value, name: str) -> float:
 def _ratio(value, name: str) -> float:
     out = _positive(value, name)
     if out < 1.0:
-        axis = RATIO_AXES[name.rpartition(".")[2]]
+        axis = next(axis for ratio, axis in RATIO_AXES.items() if f".{ratio}" in name)
         raise ValueError(f"{name}: must be >= 1 (a is the longer axis; give {axis} for a "
                          f"shorter one), got {out}")
     return out

@@ -159,8 +159,8 @@ def _check_part(path: Path, spec: dict, records: dict, revision) -> tuple[str | 
     if part_revision is not None and part_revision != str(revision):
         return (f"written by engine revision {part_revision}, the manifest's is "
                 f"{revision}"), None
-    try:
-        ids = sink.read_part(path, spec, ["case_id"]).column("case_id").to_numpy()
+    try:  # every column: each data page's CRC is checked as it is read
+        ids = sink.read_part(path, spec).column("case_id").to_numpy()
     except (OSError, pa.ArrowException) as exc:
         return f"its data cannot be read ({exc})", None
     return None, ids
