@@ -3,8 +3,9 @@
 import pandas as pd
 import pytest
 
-from softparticles import engine, run_study
+from softparticles import run_study
 from softparticles.plots import NAN_COLOR, REGIME_COLORS
+from softparticles.study import evaluate as evaluation
 from softparticles.study.spec import spec_hash, validate
 from study_fakes import fake_evaluate
 from study_outputs import (
@@ -49,7 +50,7 @@ def test_bad_plot_section_names_the_field(plot, message):
 
 def run_with_plot(plot, out, monkeypatch):
     """Run BASE on the fake engine with a [plot] section; the saved image and its Figure."""
-    monkeypatch.setattr(engine, "evaluate_chunk", fake_evaluate)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", fake_evaluate)
     with recorded_figures() as figures:
         run_study({**BASE, "plot": plot}, out=out, progress=False)
     ((name, fig),) = figures.items()

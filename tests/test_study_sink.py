@@ -11,8 +11,9 @@ import pytest
 import softparticles
 from softparticles.backends import local
 from softparticles.backends.local import run_local, validate_threads
-from softparticles.engine import REGIME_LABELS, STATUS_LABELS
+from softparticles.study import evaluate as evaluation
 from softparticles.study import info, load, read_spec, sink
+from softparticles.study.schema import REGIME_LABELS, STATUS_LABELS
 from softparticles.study.spec import canonical_json, spec_hash
 from study_fakes import TINY_STUDY, InterruptOnCall, fake_evaluate
 
@@ -100,12 +101,17 @@ def test_info_counts(reference):
     assert list(summary["regimes"]) == [r for r in REGIME_LABELS if r in summary["regimes"]]
 
 
+#: The chunks of RAW a run has written after 0, 2 and 4 chunks: it takes them in the order
+#: 0, 4, 2, 1, 3 (bit-reversed 0..7, those below 5), so that any prefix spans the study.
+WRITTEN_FIRST = {0: [], 2: [0, 4], 4: [0, 1, 2, 4]}
+
+
 @pytest.mark.parametrize("interrupt_on", [0, 2, 4])
 def test_resume_after_ctrl_c(tmp_path, reference, interrupt_on, capsys):
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
         run(out, evaluate=InterruptOnCall(interrupt_on))
-    assert parts(out) == [f"part-{k:06d}.parquet" for k in range(interrupt_on)]
+    assert parts(out) == [f"part-{k:06d}.parquet" for k in WRITTEN_FIRST[interrupt_on]]
     assert hidden(out) == []
     assert "Run the same command again to resume" in capsys.readouterr().err
     calls = InterruptOnCall(-1)
@@ -166,7 +172,7 @@ def test_a_dataset_of_another_engine_revision_is_not_resumed(tmp_path, reference
         run(out, evaluate=InterruptOnCall(3))  # 3 of 5 chunks on disk
     manifest_path = out / "_manifest.json"
     manifest = json.loads(manifest_path.read_text())
-    assert manifest["engine_revision"] == softparticles.engine.ENGINE_REVISION
+    assert manifest["engine_revision"] == evaluation.ENGINE_REVISION
     del manifest["engine_revision"]  # as written before revisions were recorded
     manifest_path.write_text(json.dumps(manifest))
     with pytest.raises(ValueError, match=r"another revision of the engine.*--overwrite"):
@@ -243,7 +249,7 @@ def test_large_study_prints_size_and_estimate(capsys):
 
 
 def test_run_study_api(tmp_path, monkeypatch):
-    monkeypatch.setattr(softparticles.engine, "evaluate_chunk", fake_evaluate)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", fake_evaluate)
     out = softparticles.run_study(RAW, out=tmp_path / "api", progress=False)
     assert out == (tmp_path / "api").absolute() and len(load(out)) == 48
     monkeypatch.chdir(tmp_path)

@@ -13,32 +13,17 @@ from __future__ import annotations
 
 import contextlib
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
-
-from ..study import sampling, sink
+from ..study import evaluate as evaluation
+from ..study import plan, sampling, sink
+from ..study.evaluate import validate_threads
+from ..study.progress import Progress, compile_notice, format_duration
+from ..study.refine import Refinement
 from ..study.spec import to_toml
 
 #: Studies larger than this print their size and an estimated run time first.
 LARGE_STUDY = 1_000_000
-#: Calibration run of a large study: this many cases per thread, after one warm-up case.
-CALIBRATION_CASES_PER_THREAD = 4
-
-
-def validate_threads(threads) -> int | None:
-    """``None``, or an integer from 1 to ``numba.config.NUMBA_NUM_THREADS``."""
-    if threads is None:
-        return None
-    import numba
-
-    limit = numba.config.NUMBA_NUM_THREADS
-    if (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
-            or not 1 <= threads <= limit):
-        raise ValueError(f"threads: must be an integer from 1 to {limit} "
-                         f"(numba.config.NUMBA_NUM_THREADS), got {threads!r}")
-    return int(threads)
 
 
 def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | None = None,
@@ -58,10 +43,11 @@ def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | N
     overwrite : bool
         Replace a study already in ``out``.
     progress : bool
-        Show a tqdm progress bar, updated after each chunk.
+        Report progress on stderr after each chunk: a bar in a terminal or notebook, a plain
+        line every 10 s otherwise (:class:`softparticles.study.progress.Progress`).
     evaluate : callable, optional
         ``evaluate(cases, dim, integration, classification, threads) -> DataFrame``;
-        :func:`softparticles.engine.evaluate_chunk` (looked up at call time) by default.
+        :func:`softparticles.study.evaluate.evaluate_chunk` (looked up at call time) by default.
 
     Returns
     -------
@@ -71,9 +57,7 @@ def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | N
     out = Path(out).absolute()
     threads = validate_threads(threads)
     if evaluate is None:
-        from .. import engine  # the kernels compile on the first call only
-
-        evaluate = engine.evaluate_chunk
+        evaluate = evaluation.evaluate_chunk  # looked up now: tests may replace it
     sink.check_target(out, spec, overwrite)  # a wrong directory is refused before locking it
     with sink.writer_lock(out):
         _prepare_and_run(spec, out, spec_text, threads, overwrite, progress, evaluate)
@@ -81,7 +65,10 @@ def run_local(spec: dict, out, *, spec_text: str | None = None, threads: int | N
 
 
 def _prepare_and_run(spec, out, spec_text, threads, overwrite, progress, evaluate) -> None:
-    sink.prepare(out, spec, to_toml(spec) if spec_text is None else spec_text, overwrite)
+    prepared = sink.prepare(out, spec, to_toml(spec) if spec_text is None else spec_text,
+                            overwrite)
+    for line in prepared.messages(out):
+        print(line, file=sys.stderr)
     refine = spec["sampling"]["method"] == "refine"
     try:
         with _numba_threads(threads):
@@ -90,6 +77,7 @@ def _prepare_and_run(spec, out, spec_text, threads, overwrite, progress, evaluat
             else:
                 _run_grid(spec, out, evaluate, threads, progress)
     except KeyboardInterrupt:
+        sink.finish(out, spec)
         if refine:
             saved = sink.level_part_files(out)
             levels = sorted({level for level, _ in saved})
@@ -100,20 +88,22 @@ def _prepare_and_run(spec, out, spec_text, threads, overwrite, progress, evaluat
         print(f"\ninterrupted: {done} are safely in {out}; the chunk in progress was "
               "discarded. Run the same command again to resume.", file=sys.stderr)
         raise
+    sink.finish(out, spec)
 
 
 def _run_grid(spec: dict, out: Path, evaluate, threads, progress: bool) -> None:
     """The chunks of a grid, random or Sobol' study that are not on disk yet."""
     lay = sampling.layout(spec)
     todo = sink.remaining_chunks(out, spec)
-    todo_cases = sum(stop - start for start, stop in map(lay.bounds, todo))
+    todo_cases = todo.n_cases(lay)
     if lay.n_cases > LARGE_STUDY and todo:
         _announce(spec, lay, todo_cases, evaluate, threads)
-    with _progress_bar(lay.n_cases, lay.n_cases - todo_cases, spec["study"]["name"],
-                       progress) as bar:
-        _run_chunks(spec, todo, lambda chunk: sampling.chunk_cases(spec, chunk),
+    with Progress(lay.n_cases, lay.n_cases - todo_cases, spec["study"]["name"],
+                  progress) as report:
+        _run_chunks(spec, sink.run_order(todo, lay.n_chunks),
+                    lambda chunk: sampling.chunk_cases(spec, chunk),
                     lambda chunk, results: sink.write_chunk(out, spec, chunk, results),
-                    evaluate, threads, bar)
+                    evaluate, threads, report)
 
 
 def _run_levels(spec: dict, out: Path, evaluate, threads, progress: bool) -> None:
@@ -122,8 +112,6 @@ def _run_levels(spec: dict, out: Path, evaluate, threads, progress: bool) -> Non
     Each level's node set comes from the results of the levels before it as read back from
     disk, so finished levels are replayed from their parts, never re-run.
     """
-    from ..study.refine import Refinement
-
     plan = Refinement(spec)
     levels = []
     while not plan.finished:
@@ -140,7 +128,7 @@ def _run_level(spec: dict, out: Path, plan, lay: sampling.Layout, evaluate, thre
     """The chunks of the current level of ``plan`` that are not on disk yet."""
     level, case_ids = plan.level, plan.case_ids()
     todo = sink.remaining_level_chunks(out, spec, level, case_ids, lay)
-    todo_cases = sum(stop - start for start, stop in map(lay.bounds, todo))
+    todo_cases = todo.n_cases(lay)
 
     def chunk_ids(chunk):
         return case_ids[slice(*lay.bounds(chunk))]
@@ -148,30 +136,26 @@ def _run_level(spec: dict, out: Path, plan, lay: sampling.Layout, evaluate, thre
     def write(chunk, results):
         sink.write_level_chunk(out, spec, level, chunk, results, chunk_ids(chunk))
 
-    with _progress_bar(lay.n_cases, lay.n_cases - todo_cases,
-                       f"{spec['study']['name']} L{level}", progress) as bar:
-        _run_chunks(spec, todo, lambda chunk: plan.lattice.cases(chunk_ids(chunk)), write,
-                    evaluate, threads, bar)
+    with Progress(lay.n_cases, lay.n_cases - todo_cases, f"{spec['study']['name']} L{level}",
+                  progress) as report:
+        _run_chunks(spec, sink.run_order(todo, lay.n_chunks),
+                    lambda chunk: plan.lattice.cases(chunk_ids(chunk)), write, evaluate,
+                    threads, report)
 
 
-def _run_chunks(spec: dict, todo, cases_of, write, evaluate, threads, bar) -> None:
-    """Evaluate and write each chunk of ``todo``: ``write(chunk, evaluate(cases_of(chunk)))``."""
-    for chunk in todo:
+def _run_chunks(spec: dict, order, cases_of, write, evaluate, threads, report) -> None:
+    """Evaluate and write each chunk of ``order``: ``write(chunk, evaluate(cases_of(chunk)))``.
+
+    Before the first chunk, says what it will compile (the batch kernel only).
+    """
+    for i, chunk in enumerate(order):
         cases = cases_of(chunk)
-        write(chunk, _evaluate(evaluate, spec, cases, threads))
-        bar.update(len(cases))
-
-
-def _progress_bar(total: int, initial: int, desc: str, progress: bool):
-    from tqdm import tqdm
-
-    return tqdm(total=total, initial=initial, unit=" cases", desc=desc, disable=not progress,
-                dynamic_ncols=True)
-
-
-def _evaluate(evaluate, spec: dict, cases, threads):
-    return evaluate(cases, spec["study"]["dim"], dict(spec["integration"]),
-                    dict(spec["classification"]), threads)
+        if i == 0 and evaluation.runs_kernels(evaluate):
+            notice = compile_notice(spec, cases)
+            if notice:
+                report.note(notice)
+        write(chunk, evaluation.call_evaluate(evaluate, spec, cases, threads))
+        report.update(len(cases))
 
 
 @contextlib.contextmanager
@@ -192,27 +176,10 @@ def _numba_threads(threads: int | None):
 
 def _announce(spec: dict, lay: sampling.Layout, todo_cases: int, evaluate, threads) -> None:
     """Print the size of a large study and a run time estimated from a timed calibration run."""
-    import numba
-
-    n_threads = threads or numba.get_num_threads()
-    sample = sampling.spread_cases(spec, CALIBRATION_CASES_PER_THREAD * n_threads)
-    _evaluate(evaluate, spec, sample.iloc[:1], threads)  # compiles or loads the cache: untimed
-    start = time.perf_counter()
-    _evaluate(evaluate, spec, sample, threads)
-    per_case = (time.perf_counter() - start) / len(sample)
+    estimate = plan.calibrate(spec, evaluate, threads, announce=True)
     print(f"{spec['study']['name']}: {lay.n_cases:,} cases in {lay.n_chunks:,} chunks of "
           f"{lay.chunk_size}, {todo_cases:,} still to run; estimated run time "
-          f"{format_duration(per_case * todo_cases)} on {n_threads} thread(s), from a "
-          f"calibration run of {len(sample)} cases spread over the study (a rough guide: the "
-          "cost per case depends on the regime)", file=sys.stderr)
-
-
-def format_duration(seconds: float) -> str:
-    """``'42 s'``, ``'12 min'``, ``'3.2 h'`` or ``'4.5 days'``."""
-    if seconds < 90:
-        return f"{seconds:.0f} s"
-    if seconds < 90 * 60:
-        return f"{seconds / 60:.0f} min"
-    if seconds < 48 * 3600:
-        return f"{seconds / 3600:.1f} h"
-    return f"{seconds / 86400:.1f} days"
+          f"{format_duration(estimate.seconds_per_case * todo_cases)} on "
+          f"{estimate.threads} thread(s), from a calibration run of {estimate.cases} cases "
+          "spread over the study (a rough guide: the cost per case depends on the regime)",
+          file=sys.stderr)

@@ -26,24 +26,10 @@ import math
 import numpy as np
 import pandas as pd
 
-from ..flows import resolve_flow
-from .sampling import axis_values, case_frame, flow_entries
-from .spec import NUMERIC_AXES
-
-#: Extra columns of a refine study's rows (the k coordinate only with three refined axes).
-REFINE_COLUMNS = (
-    ("refine_level", "int64", "",
-     "refinement level at which the node was evaluated (0 = coarse grid)"),
-    ("refine_i", "int64", "", "node index along sampling.axes[0] on the finest lattice"),
-    ("refine_j", "int64", "", "node index along sampling.axes[1] on the finest lattice"),
-    ("refine_k", "int64", "", "node index along sampling.axes[2] on the finest lattice"),
-)
-COORDINATE_COLUMNS = tuple(name for name, *_ in REFINE_COLUMNS[1:])
-
-
-def refine_columns(spec: dict) -> tuple:
-    """The :data:`REFINE_COLUMNS` of a refine spec (one coordinate per refined axis)."""
-    return REFINE_COLUMNS[:1 + len(spec["sampling"]["axes"])]
+from ..flows import mixed_velocity_gradients
+from .sampling import FlowAxis, axis_values, axis_values_at, case_frame
+from .schema import COORDINATE_COLUMNS
+from .spec import axis_length, case_values, sampled_axes
 
 
 @functools.lru_cache(maxsize=16)
@@ -91,15 +77,14 @@ class Lattice:
         self.coarse_shape = tuple(axis["n"] for axis in self.ranges)
         self.shape = tuple((n - 1) * self.step + 1 for n in self.coarse_shape)
         self.size = math.prod(self.shape)
-        self.outer_axes = tuple(name for name in NUMERIC_AXES[self.dim] if name not in self.axes)
-        self._outer_values = [axis_values(params[name]) for name in self.outer_axes]
-        if "lam" in self.axes:  # the flow is "mixed" alone; each node has its own lam
-            self._flows = (np.array(["mixed"], dtype=object), np.array([np.nan]),
-                           np.zeros((1, 3, 3)))
-        else:
-            self._flows = flow_entries(spec)
-        self.outer_shape = (*(values.size for values in self._outer_values),
-                            len(self._flows[0]))
+        self._params = params
+        self.outer_axes = tuple(name for name in sampled_axes(params, self.dim)
+                                if name not in self.axes)
+        self._outer_ranges = [params[name] for name in self.outer_axes]
+        # With lam refined the flow is "mixed" alone and each node has its own lam.
+        self._flows = None if "lam" in self.axes else FlowAxis(spec)
+        self.outer_shape = (*(axis_length(axis) for axis in self._outer_ranges),
+                            1 if self._flows is None else self._flows.length)
         self.n_slices = math.prod(self.outer_shape)
 
     # --- ids and coordinates ------------------------------------------------------------------
@@ -142,21 +127,26 @@ class Lattice:
     # --- cases ----------------------------------------------------------------------------------
 
     def cases(self, case_ids) -> pd.DataFrame:
-        """Case table of the given case ids (columns of ``engine.CASE_COLUMNS``, same order)."""
+        """Case table of the given case ids (columns of ``schema.CASE_COLUMNS``, same order)."""
         ids = np.asarray(case_ids, dtype=np.int64)
         slices, coords = self.nodes(ids)
         outer = np.unravel_index(slices, self.outer_shape)
-        values = {name: self._outer_values[i][outer[i]] for i, name in enumerate(self.outer_axes)}
+        values = {name: axis_values_at(axis, outer[i])
+                  for i, (name, axis) in enumerate(zip(self.outer_axes, self._outer_ranges,
+                                                       strict=True))}
         values.update({name: self.values(a)[coords[:, a]] for a, name in enumerate(self.axes)})
-        names, lams, gradients = (entries[outer[-1]] for entries in self._flows)
-        if "lam" in self.axes:
+        if self._flows is not None:
+            names, lams, gradients = self._flows.entries(outer[-1])
+        else:
+            names = np.full(len(ids), "mixed", dtype=object)
+            gradients = np.zeros((len(ids), 3, 3))
             lams = values.pop("lam")
-            for lam in np.unique(lams):
-                gradients[lams == lam] = resolve_flow("mixed", float(lam), None, self.dim)
-        return case_frame(ids, values, names, lams, gradients)
+            gradients = mixed_velocity_gradients(lams)
+        return case_frame(ids, case_values(self._params, self.dim, values), names, lams,
+                          gradients)
 
     def lattice_columns(self, case_ids) -> dict[str, np.ndarray]:
-        """The :data:`REFINE_COLUMNS` of the given case ids, as int64 arrays."""
+        """The refine columns (:data:`.schema.REFINE_COLUMNS`) of the given case ids, as int64."""
         _, coords = self.nodes(case_ids)
         out = {"refine_level": self.levels(coords)}
         out.update({name: coords[:, a]

@@ -25,25 +25,10 @@ from __future__ import annotations
 
 import importlib
 
-import numpy as np
-
 from ..._jit import forwarding, overload_options, specialise_on_literal
-from ...codes import AUTO_EXPLICIT, STEPPER_LABELS, STEPPER_RODAS4
+from ...codes import STEPPER_LABELS
 
 METHODS = tuple(importlib.import_module(f".{label}", __package__) for label in STEPPER_LABELS)
-
-
-def stepper_codes(method: str, g, stiff_below_G: float) -> np.ndarray:
-    """The ``codes.STEPPER_*`` of each case under ``method``.
-
-    ``"auto"`` is RODAS4 where ``G < stiff_below_G`` and ``codes.AUTO_EXPLICIT`` elsewhere: the
-    one rule of ``simulate`` and of the studies.
-    """
-    g = np.asarray(g, dtype=np.float64)
-    if method != "auto":
-        return np.full(g.shape, STEPPER_LABELS.index(method), dtype=np.int64)
-    explicit = STEPPER_LABELS.index(AUTO_EXPLICIT)
-    return np.where(g < stiff_below_G, STEPPER_RODAS4, explicit).astype(np.int64)
 
 
 def attempt(stepper, model, params, ws, sws, t, y, f, y_new, f_new, dense, t_end, h, h_max,
