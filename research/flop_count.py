@@ -224,6 +224,10 @@ def switch_kernels_to_python():
         for attr, value in list(vars(module).items()):
             if isinstance(value, numba.core.dispatcher.Dispatcher):
                 setattr(module, attr, _tracked(value.py_func.__name__, value.py_func))
+            elif isinstance(value, dict):  # tables of kernels, e.g. flow.RATE_OF
+                for key, entry in list(value.items()):
+                    if isinstance(entry, numba.core.dispatcher.Dispatcher):
+                        value[key] = _tracked(entry.py_func.__name__, entry.py_func)
             elif value is math:
                 setattr(module, attr, math_shim)
             elif value is np:
@@ -244,7 +248,11 @@ def count(dim, states, params):
     outputs : ndarray
         The interpreted derivatives, for the check against the compiled kernel.
     """
-    from softparticles.codes import MATERIAL_NEO_HOOKEAN, SHAPE_TENSORS_CLOSED_FORM
+    from softparticles.codes import (
+        MATERIAL_NEO_HOOKEAN,
+        PROTOCOL_STEADY,
+        SHAPE_TENSORS_CLOSED_FORM,
+    )
     from softparticles.kernels.model import layout, rhs
 
     per_state = []
@@ -256,9 +264,10 @@ def count(dim, states, params):
         dydt = _object_array(y.shape)
         COUNTS.clear()
         if dim == 2:
-            rhs.rhs_2d(MATERIAL_NEO_HOOKEAN, 1.0, y_c, dydt, params, ws)
+            rhs.rhs_2d(MATERIAL_NEO_HOOKEAN, PROTOCOL_STEADY, 0.0, y_c, dydt, params, ws)
         else:
-            rhs.rhs_3d(SHAPE_TENSORS_CLOSED_FORM, MATERIAL_NEO_HOOKEAN, 1.0, y_c, dydt, params, ws)
+            rhs.rhs_3d(SHAPE_TENSORS_CLOSED_FORM, MATERIAL_NEO_HOOKEAN, PROTOCOL_STEADY, 0.0, y_c,
+                       dydt, params, ws)
         per_state.append(Counter(COUNTS))
         outputs[k] = dydt.astype(float)
     return per_state, {k: Counter(v) for k, v in PART_COUNTS.items()}, outputs

@@ -279,7 +279,7 @@ def start(dim, material, protocol, params, ws, settings, t_end, y, f, obs):
                               else 0.5 * t_end)
 
 
-@jit
+@jit(inline="always")
 def _advance(dim, stepper, model, material, params, ws, sws, t, h, one_piece, y, y_new, f_new,
              dense, counts, state):
     """Labels, theta and the signals at the middle and the end of an accepted step.
@@ -315,7 +315,7 @@ def _advance(dim, stepper, model, material, params, ws, sws, t, h, one_piece, y,
     return rate, refined
 
 
-@jit
+@jit(inline="always")
 def _events(dim, stepper, model, params, ws, sws, t, h, transient, theta_start, rate, refined,
             y, y_new, dense, counts, state):
     """Half-turns and maxima of theta inside the step, located on the dense output.
@@ -355,7 +355,7 @@ def _events(dim, stepper, model, params, ws, sws, t, h, transient, theta_start, 
             ints[S_N_OSC] += 1
 
 
-@jit
+@jit(inline="always")
 def _accumulate(dim, h, t_new, t_final_window, steady_tol, y_new, f_new, state):
     """Running integrals and ranges, checkpoints and the steady test at the end of a step."""
     (_, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _, sig, sig_prev, sig_mid, cum, _,
@@ -390,7 +390,7 @@ def _accumulate(dim, h, t_new, t_final_window, steady_tol, y_new, f_new, state):
         _checkpoint(1, t_new, sig, cum, cp_t, cp_theta, cp_lnasp, cp_cum, run_min, run_max)
 
 
-@jit
+@jit(inline="always")
 def _settled(t, last, settings, state):
     """STOP when the regime is settled (early termination) or the particle stretched away."""
     (_, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _, sig, _, _, _, _, _, ev_theta, _,
@@ -426,7 +426,8 @@ def _analysis_settings(settings):
             settings[A_EARLY_STOP] != 0.0)
 
 
-@jit
+# Inlined into the step loop, with its helpers: a call would pass every array of the state.
+@jit(inline="always")
 def step(dim, material, protocol, model, stepper, params, ws, sws, settings, t, t_new, h, last, y,
          y_new, f_new, dense, counts, obs):
     """Analyse one accepted step of size h from (t, y) to (t_new, y_new).

@@ -88,7 +88,7 @@ def start(dim, material, protocol, params, ws, settings, t_end, y, f, obs):
         _record(dim, material, protocol, params, 0.0, ws[WS_AXES], ws[WS_STRAIN_RATE], y, obs)
 
 
-@jit
+@jit(inline="always")
 def step(dim, material, protocol, model, stepper, params, ws, sws, settings, t, t_new, h, last, y,
          y_new, f_new, dense, counts, obs):
     """Write the rows of the output times in ``(t, t_new]`` and carry the labels to t_new."""

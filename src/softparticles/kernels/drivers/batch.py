@@ -19,7 +19,12 @@ from numba.core import types
 from ..._jit import jit, jit_parallel
 from ...codes import model_parts
 from ..analysis.observer import OBSERVER_ONLINE
-from ..analysis.online import ANALYSIS_SETTINGS, FLOAT_FIELDS, INT_FIELDS, new_state
+from ..analysis.online import (
+    ANALYSIS_SETTINGS,
+    FLOAT_FIELDS,
+    INT_FIELDS,
+    new_state,
+)
 from ..model.initial import case_shape, frame_from_angles, initial_state
 from ..model.layout import n_state, new_workspace
 from ..model.params import N_PARAMS
@@ -69,7 +74,7 @@ def case_kernel(model, stepper):
     @jit(allocates=True)
     def run_case(shape, params, settings, fout, iout):
         state = new_state(n)
-        e, mu_lab = state[4], state[13]
+        e, mu_lab = state[4], state[13]  # the initial frame and axes go here
         frame_from_angles(shape[2], shape[3], shape[4], e)
         case_shape(dim, shape[0], shape[1], mu_lab)
         y = np.empty(n)

@@ -39,7 +39,7 @@ def velocity_gradient(params, g, i, j):
     return g * params[P_L0 + 3 * i + j]
 
 
-@jit
+@jit(inline="always")
 def velocity_gradient_in_frame(q, params, g, out):
     """``out = Q^T L0 Q`` (the far field in the principal frame) as two products (90 flops)."""
     for j in range(3):

@@ -52,15 +52,15 @@ def _d_coth_half(d, exp_i, exp_j):
 
 
 @jit
-def rhs_3d(shape_tensors, material, g, y, dydt, params, ws):
-    """Time derivative of the 3-D state ``(Psi, tau)``.
+def rhs_3d(shape_tensors, material, protocol, t, y, dydt, params, ws):
+    """Time derivative of the 3-D state ``(Psi, tau)`` at time t.
 
     Parameters
     ----------
-    shape_tensors, material : int
-        ``codes.SHAPE_TENSORS_*`` and ``codes.MATERIAL_*`` (compile-time constants).
-    g : float
-        The flow protocol's factor ``g(t)`` of the far field (:mod:`.flow`).
+    shape_tensors, material, protocol : int
+        ``codes.SHAPE_TENSORS_*``, ``codes.MATERIAL_*`` and ``codes.PROTOCOL_*`` (compile-time
+        constants: a steady flow's factor g(t) = 1 folds away).
+    t : float
     y : float64[12]
         State, see :mod:`.layout`.
     dydt : float64[12]
@@ -74,6 +74,7 @@ def rhs_3d(shape_tensors, material, g, y, dydt, params, ws):
                                                     ws[7], ws[8], ws[9], ws[10])
     mu, ps, rs, s1, s2, s3 = ws[1, 0], ws[11, 0], ws[12, 0], ws[13, 0], ws[14, 0], ws[15, 0]
     t_e = ws[WS_ELASTIC_STRESS]
+    g = rate_factor(protocol, t, params)
     unpack_sym3(y, 0, psi)
     unpack_sym3(y, 6, tau)
     eigh3_fast(psi, mu, q)
@@ -119,13 +120,14 @@ def rhs_3d(shape_tensors, material, g, y, dydt, params, ws):
 
 
 @jit
-def rhs_2d(material, g, y, dydt, params, ws):
+def rhs_2d(material, protocol, t, y, dydt, params, ws):
     """Time derivative of the 2-D state (elliptic cylinder in the x1-x2 plane), eq. (A8) content.
 
     Same equations as :func:`rhs_3d` on the x1-x2 plane, written out in scalars: with the
     principal angle phi of Psi, frame changes only need ``cos 2 phi`` and ``sin 2 phi``, and
     P, R (A7) and ``d coth(d/2)`` all follow from one ``exp``. Always the closed-form (A7).
     """
+    g = rate_factor(protocol, t, params)
     q = ws[0]
     mu = ws[1, 0]
     d_p = ws[2]
@@ -203,11 +205,10 @@ def rhs(model, t, y, dydt, params, ws):
     its material and its flow protocol. Under ``NUMBA_DISABLE_JIT=1`` it runs as Python.
     """
     dim, shape_tensors, material, protocol = model_parts(model)
-    g = rate_factor(protocol, t, params)
     if dim == 2:
-        rhs_2d(material, g, y, dydt, params, ws)
+        rhs_2d(material, protocol, t, y, dydt, params, ws)
     else:
-        rhs_3d(shape_tensors, material, g, y, dydt, params, ws)
+        rhs_3d(shape_tensors, material, protocol, t, y, dydt, params, ws)
 
 
 def _rhs_of(model):
@@ -215,11 +216,11 @@ def _rhs_of(model):
     dim, shape_tensors, material, protocol = model_parts(model)
     if dim == 2:
         def impl_2d(model, t, y, dydt, params, ws):
-            rhs_2d(material, rate_factor(protocol, t, params), y, dydt, params, ws)
+            rhs_2d(material, protocol, t, y, dydt, params, ws)
         return impl_2d
 
     def impl_3d(model, t, y, dydt, params, ws):
-        rhs_3d(shape_tensors, material, rate_factor(protocol, t, params), y, dydt, params, ws)
+        rhs_3d(shape_tensors, material, protocol, t, y, dydt, params, ws)
     return impl_3d
 
 
