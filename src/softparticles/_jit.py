@@ -12,9 +12,9 @@ fastmath and error-model policy is decided here and nowhere else.
   ``softparticles cache-clear``.
 * ``fastmath``: :data:`FASTMATH`, deliberately empty. Value-changing LLVM flags (``contract``,
   ``reassoc``, ``arcp``, ``afn``) let the optimiser round differently depending on the
-  compilation context: measured here, the parallel batch kernel then gave results differing
-  in the last bit between a process that compiled it and one that loaded it from the cache,
-  which breaks bit-identical resume and local-vs-cluster runs. ``nnan``/``ninf`` are never
+  compilation context, so the parallel batch kernel could give results differing in the last
+  bit between a process that compiled it and one that loaded it from the cache, which would
+  break bit-identical resume and local-vs-cluster runs. ``nnan``/``ninf`` are never
   wanted (the kernels test for NaN/inf to report ``non_finite``); ``nsz`` would flip signs of
   zero in the output. Strict IEEE arithmetic costs little here (see benchmarks/README.md).
 * ``error_model="numpy"``: division by zero yields inf/NaN instead of raising inside a compiled
@@ -22,8 +22,8 @@ fastmath and error-model policy is decided here and nowhere else.
 * No reference counting, unless ``allocates=True``. numba's runtime (NRT) counts references to
   arrays: a compiled function increments the count of every array argument it uses on entry and
   decrements it on exit, two atomic operations per array per call, which it rarely manages to
-  elide across calls. In the hot loop of the batch kernel that was 18 % of the run time (3-D;
-  rhs_3d alone took 18 pairs per call). The kernels here never allocate in their loops: they
+  elide across calls: a significant share of the hot loop of the batch kernel, where every
+  right-hand side passes many arrays. The kernels here never allocate in their loops: they
   write into arrays their caller owns and keeps alive for the call, so they are compiled with
   ``_nrt=False``, which also turns any allocation in them into a compile error. The few that
   allocate (workspace constructors, the per-case drivers, the ``prange`` entry points) say so

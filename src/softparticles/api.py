@@ -119,7 +119,8 @@ def simulate(
     n_out : int
         Number of output times when ``t_eval`` is not given.
     rtol, atol : float
-        Tolerances of the Dormand-Prince 5(4) error control.
+        Relative and absolute tolerances of the stepper's error control (the stepper is chosen
+        by ``method``).
     dim : int
         3 for an ellipsoid, 2 for an elliptic cylinder in the x1-x2 plane.
     tau0 : array_like, optional
@@ -140,12 +141,13 @@ def simulate(
         the same rule as the batch engine.
     stiff_below_G : float, optional
         Threshold of ``"auto"``; by default ``softparticles.settings.STIFF_BELOW_G[dim]`` (0.01
-        in 2-D, 0.003 in 3-D: the measured break-even of RODAS4 and DOP853).
+        in 2-D, 0.003 in 3-D: about where RODAS4 and DOP853 break even at rtol 1e-6).
 
     Returns
     -------
     pandas.DataFrame
-        One row per output time; columns documented in the README ("Output columns").
+        One row per output time; the columns are documented in ``docs/python-api.md``
+        ("Trajectory columns").
         ``attrs`` holds ``status``, ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
         ``velocity_gradient``, ``method`` (the stepper used).
     """

@@ -48,7 +48,7 @@ examples:
   softparticles simulate --G 0.002 --method rodas4 --t-end 100 --out slow.csv"""
 
 _RUN_DESCRIPTION = """\
-Run a parameter study (a TOML study file, format in softparticles.study.spec) into a Parquet
+Run a parameter study (a TOML study file, format in docs/study-format.md) into a Parquet
 dataset, one part file per chunk of cases. A run interrupted (Ctrl-C, exit status 130) or
 killed resumes where it stopped when the same command is run again; a directory holding a
 different study is refused unless --overwrite is given. With a [plot] section, the phase

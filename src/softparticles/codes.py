@@ -3,10 +3,12 @@
 A table is a tuple of ``(label, description)`` entries; entry ``i`` has code ``i``. For each
 table this module defines the constants the kernels compare with, ``<KIND>_<LABEL> = i`` (for
 example ``STATUS_OK``, ``REGIME_TUMBLING``, ``STEPPER_DOP853``), and the labels in code order,
-``<KIND>_LABELS``, that the outputs show. Adding an entry here is all it takes for a status or a
-regime to exist everywhere; a stepper, a material or a flow protocol also needs its kernel
-module, named after its label (``kernels/ode/<label>.py``, ``kernels/model/materials/<label>.py``,
-``kernels/model/protocols/<label>.py``), which the registries there find by that name.
+``<KIND>_LABELS``, that the outputs show. An entry here makes a status or a regime exist in
+every output (the criterion of a regime is in ``kernels/analysis/classify.py``); a stepper or a
+material also needs its kernel module, named after its label (``kernels/ode/<label>.py``,
+``kernels/model/materials/<label>.py``), which the registries there find by that name, and a
+flow protocol its rate factor ``g(t)`` in ``kernels/model/flow.py`` (``RATE_OF``). What else
+each needs: ``docs/architecture.md``, "How to add".
 
 The model variant a kernel is compiled for (dimension, shape-tensor evaluation, material, flow
 protocol) is one integer, :func:`model_code`, so that kernels take one literal argument for all
@@ -52,8 +54,8 @@ AUTO_EXPLICIT = "dop853"
 #: Values of the ``method`` setting: a stepper, or ``"auto"`` (RODAS4 below ``stiff_below_G``,
 #: :data:`AUTO_EXPLICIT` elsewhere).
 METHODS = (*(label for label, _ in STEPPER), "auto")
-#: Default ``stiff_below_G`` of ``method = "auto"`` by dimension: about the measured break-even
-#: G of RODAS4 and DOP853 at rtol 1e-6 (it depends on the cases).
+#: Default ``stiff_below_G`` of ``method = "auto"`` by dimension: about the G where RODAS4 and
+#: DOP853 break even at rtol 1e-6 (it depends on the cases).
 STIFF_BELOW_G = {2: 0.01, 3: 0.003}
 
 

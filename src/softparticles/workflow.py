@@ -24,8 +24,8 @@ def run_study(spec, out=None, threads=None, overwrite=False, progress=True,
     Parameters
     ----------
     spec : str, os.PathLike or dict
-        Path of a TOML study file, or the same content as a dict (format: see
-        :mod:`softparticles.study.spec`).
+        Path of a TOML study file, or the same content as a dict (format:
+        ``docs/study-format.md``).
     out : str or os.PathLike, optional
         Output directory; ``study.output`` of the spec (relative to the current directory) by
         default.

@@ -1,6 +1,6 @@
 """Regime of a trajectory from the features collected while integrating it.
 
-The criteria (also in the README, "Classification"), in order of precedence:
+The criteria (also in ``docs/how-it-works.md``, "Classification"), in order of precedence:
 
 1. ``failed``: the solver did not succeed (status other than ok).
 2. ``stretching``: the aspect ratio a_max/a_min exceeded ``max_aspect``, or at ``t_end`` the

@@ -128,7 +128,7 @@ def run_batch(model, shapes, params, settings, steppers, threads=None):
     settings : float64[N_SETTINGS]
         :func:`settings_vector`.
     steppers : int64[n]
-        Each case's ``codes.STEPPER_*`` (``ode.registry.stepper_codes``).
+        Each case's ``codes.STEPPER_*`` (``softparticles.settings.stepper_codes``).
     threads : int, optional
         numba threads for this call; the previous setting is restored afterwards.
 

@@ -43,9 +43,8 @@ forward-difference Jacobian, 5 for stages 2-6 (stage 1 uses ``f0``, passed in) a
 derivative at the new point. After a rejected step the Jacobian at the same ``y0`` can be reused
 with :func:`rodas4_step_with_jacobian` (6 evaluations).
 
-All work arrays are passed in (:func:`new_workspace`): a step allocates nothing,
-and the stage array is indexed elementwise (no row views: they cost reference counting when the
-kernels were compiled with it).
+All work arrays are passed in (:func:`new_workspace`): a step allocates nothing, and the
+stage array is indexed elementwise (no row views).
 
 Notes for the caller
 --------------------
