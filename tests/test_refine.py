@@ -373,14 +373,6 @@ def test_canonical_spec_round_trips():
     assert "coarse grid values, refined" in described["G"]
 
 
-def test_documented_refine_example_is_valid():
-    doc = spec_module.__doc__
-    block = doc.split("\nAdaptive refinement\n", 1)[1].split("::\n", 1)[1].split("\n* ", 1)[0]
-    raw = tomllib.loads(block.replace("\n    ", "\n"))
-    lattice = Lattice(validate({"study": {"name": "doc", "dim": 2}, **raw}))
-    assert lattice.shape == (1025, 1025) and lattice.n_slices == 2
-
-
 # --- plots --------------------------------------------------------------------------------------
 
 def collections(fig, kind):

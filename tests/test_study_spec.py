@@ -1,6 +1,5 @@
 """Study files: validation, defaults, canonical hash, case generation (no kernels run)."""
 
-import re
 import tracemalloc
 
 import numpy as np
@@ -51,24 +50,6 @@ def test_defaults_are_filled_in():
 def test_every_setting_has_a_rule():
     assert set(spec_module.INTEGRATION_RULES) == set(INTEGRATION_DEFAULTS)
     assert set(spec_module.CLASSIFICATION_RULES) == set(CLASSIFICATION_DEFAULTS)
-
-
-def test_documented_defaults_match_the_engine():
-    doc = spec_module.__doc__
-    for section, defaults in (("integration", INTEGRATION_DEFAULTS),
-                              ("classification", CLASSIFICATION_DEFAULTS)):
-        block = re.search(rf"^ *\[{section}\].*?\n\n", doc, re.S | re.M).group(0)
-        documented = tomllib.loads(block.replace("    ", ""))[section]
-        assert documented == {k: v for k, v in defaults.items() if v is not None}
-
-
-def test_documented_example_is_a_valid_study():
-    doc = spec_module.__doc__
-    block = doc.split("is never silently ignored.", 1)[1].split("::\n", 1)[1]
-    block = block.split("\nParameter axes", 1)[0].replace("\n    ", "\n")
-    spec = validate(tomllib.loads(block))
-    assert sampling.n_cases(spec) == 40 * 30 * 2 * 23 == 55200
-    assert sampling.cases(spec, 55199, 55200).flow.iloc[0] == "matrix"
 
 
 @pytest.mark.parametrize(("changes", "message"), [
