@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from softparticles import simulate
+from softparticles.api import IntegrationWarning
 from softparticles.cli import main
 
 BASE_COLUMNS = ["t", "a", "b", "c", "omega1", "omega2", "theta", "phi", "psi", "D", "mu_int",
@@ -136,6 +137,29 @@ def test_truncated_run_warns_and_reports_status():
     with pytest.warns(IntegrationWarning, match="max_steps"):
         df = simulate(0.01, t_end=100.0, max_steps=50)
     assert df.attrs["status"] == "max_steps"
+    assert df.t.iloc[-1] < 100.0
+
+
+def test_a_particle_stretching_without_bound_stops_at_max_aspect():
+    """Uniaxial extension at G = 1, beyond the fold of the sphere's steady branch."""
+    with pytest.warns(IntegrationWarning, match=r"status 'max_aspect': the aspect ratio "
+                      r"exceeded max_aspect = 100 \(the particle stretches"):
+        df = simulate(1.0, "uniaxial_extension", t_end=200.0, n_out=2001, max_aspect=100.0)
+    assert df.attrs["status"] == "max_aspect"
+    aspect = df.a / np.minimum(df.b, df.c)
+    # It stops at the end of the step that crossed 100: only that step's rows lie beyond.
+    assert df.t.iloc[-1] < 20.0 and 1 <= (aspect > 100.0).sum() <= 10
+    assert df.attrs["n_steps"] < 1000
+    # Below the critical G the same particle settles, and max_aspect does not stop it.
+    steady = simulate(0.1, "uniaxial_extension", t_end=50.0, n_out=11, max_aspect=100.0)
+    assert steady.attrs["status"] == "ok" and len(steady) == 11
+
+
+def test_a_spent_cpu_budget_truncates_the_trajectory_with_status_budget():
+    with pytest.warns(IntegrationWarning, match=r"status 'budget': the CPU-time budget"):
+        df = simulate(0.4, axes=(2.0, 1.0, 0.5), t_end=100.0, max_cpu_seconds=1e-9)
+    assert df.attrs["status"] == "budget"
+    assert df.attrs["n_steps"] + df.attrs["n_rejected"] == 64
     assert df.t.iloc[-1] < 100.0
 
 

@@ -117,3 +117,24 @@ def test_3d_prolate_tumbles_near_the_jeffery_period_and_sphere_is_steady():
 def test_failed_case_is_reported_not_raised():
     df = run([(0.01, 0.5, 1.0, 0.0, "shear", None)], 2, max_steps=20)
     assert df.status.iloc[0] == "max_steps" and df.regime.iloc[0] == "failed"
+
+
+BUDGET_CASES = [(0.2, 0.3, 0.6, 45.0, "shear", None), (0.005, 0.5, 1.0, 30.0, "shear", None),
+                (1.0, 0.3, 0.5, 20.0, "shear", None)]
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_spent_cpu_budget_ends_a_case_with_status_budget_at_a_check(dim):
+    """A budget of 1 ns is spent at the first check after the start: attempt 64."""
+    df = run(BUDGET_CASES, dim, max_cpu_seconds=1e-9)
+    assert list(df.status) == ["budget"] * 3
+    assert list(df.regime) == ["failed"] * 3
+    assert list(df.n_steps + df.n_rejected) == [64] * 3
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_budget_that_is_not_spent_changes_nothing(dim):
+    unlimited = run(BUDGET_CASES, dim)
+    ample = run(BUDGET_CASES, dim, max_cpu_seconds=1e6)
+    assert (unlimited.status == "ok").all()
+    pd.testing.assert_frame_equal(ample, unlimited, check_exact=True)

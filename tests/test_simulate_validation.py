@@ -38,6 +38,7 @@ def test_a_bad_argument_is_refused_naming_it(changes, message):
 @pytest.mark.parametrize(("value", "field"), [
     ("0.4", "t_end"), (2.0, "rtol"), (0.0, "rtol"), ("x", "h_max"), (None, "h_max"),
     (-1.0, "h_max"), ("dopri", "method"), (1.5, "max_steps"), (True, "atol"),
+    (0.0, "max_cpu_seconds"), ("10", "max_cpu_seconds"), (-1.0, "max_cpu_seconds"),
 ])
 def test_simulate_and_a_study_spec_word_the_same_error_alike(value, field):
     """One rule per setting: the spec's message is simulate's, prefixed by the section."""
@@ -59,6 +60,20 @@ def test_strings_that_look_like_numbers_are_refused_in_arrays_too():
         simulate(0.4, velocity_gradient=[["0", "1", "0"], ["0", "0", "0"], ["0", "0", "0"]])
     with pytest.raises(ValueError, match=r"^t_eval: at most 1,000,000 output times"):
         simulate(0.4, t_eval=range(2_000_000))
+
+
+@pytest.mark.parametrize(("value", "message"), [
+    (1.0, "max_aspect: must be > 1 (inf for no limit), got 1.0"),
+    ("big", "max_aspect: expected a number > 0 (inf for no limit), got 'big'"),
+    (None, "max_aspect: expected a number > 0 (inf for no limit), got None"),
+])
+def test_max_aspect_is_checked_with_the_classification_rule(value, message):
+    with pytest.raises(ValueError, match="^" + re.escape(message)):
+        simulate(0.4, max_aspect=value)
+    raw = {"study": {"name": "s", "dim": 3}, "parameters": {"G": 0.4},
+           "classification": {"max_aspect": value}}
+    with pytest.raises(ValueError, match="^" + re.escape("classification." + message)):
+        validate(raw)
 
 
 def test_numpy_numbers_are_still_numbers():

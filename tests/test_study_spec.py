@@ -151,6 +151,19 @@ def test_toml_file_and_dict_give_the_same_spec(tmp_path):
     assert spec_hash(validate(tomllib.loads(to_toml(spec)))) == spec_hash(spec)
 
 
+def test_a_cpu_budget_left_at_its_default_keeps_the_hash_and_a_set_one_changes_it():
+    spec = validate({"study": {"name": "s", "dim": 2}, "parameters": {"G": 0.5}})
+    explicit = validate({"study": {"name": "s", "dim": 2}, "parameters": {"G": 0.5},
+                         "integration": {"max_cpu_seconds": "inf"}})
+    budget = validate({"study": {"name": "s", "dim": 2}, "parameters": {"G": 0.5},
+                       "integration": {"max_cpu_seconds": 30.0}})
+    assert spec["integration"]["max_cpu_seconds"] == float("inf")
+    assert "max_cpu_seconds" not in spec_module.canonical(spec)["integration"]
+    assert spec_hash(explicit) == spec_hash(spec)
+    assert spec_hash(budget) != spec_hash(spec)
+    assert spec_module.spec_from_json(spec_module.canonical_json(budget)) == budget
+
+
 def test_canonical_hash_is_stable():
     # A literal: the hash identifies the dataset on disk, so it must not change by accident.
     # (Settings explicit, so that tuning the engine's defaults does not change it.)

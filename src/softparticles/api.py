@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from . import checks
-from .codes import STATUS_LABELS, model_code
+from .codes import STATUS_BUDGET, STATUS_LABELS, STATUS_MAX_ASPECT, STATUS_OK, model_code
 from .compilation import announce, compiling_message, trajectory_kernel_state
 from .flows import resolve_flow
 from .settings import METHODS, STEPPER_LABELS, stepper_codes, stiff_threshold
@@ -84,6 +84,8 @@ def simulate(
     tau0=None,
     h_max=math.inf,
     max_steps=2_000_000,
+    max_aspect=1e4,
+    max_cpu_seconds=math.inf,
     shape_tensors="closed_form",
     method="auto",
     stiff_below_G=None,
@@ -131,6 +133,12 @@ def simulate(
         Largest step.
     max_steps : int
         Budget of attempted steps.
+    max_aspect : float
+        The integration stops (status ``"max_aspect"``) once the aspect ratio a_max/a_min
+        exceeds this, > 1: the particle is stretching without bound, as a study classifies it.
+        ``math.inf`` follows it as far as the steps allow.
+    max_cpu_seconds : float
+        CPU-time budget (status ``"budget"`` when it runs out); ``math.inf``: none.
     shape_tensors : str
         ``"closed_form"`` (Carlson integrals) or ``"quadrature"`` (eq. 3.17 on the sphere,
         slow, for cross-checks; 3-D only).
@@ -163,6 +171,8 @@ def simulate(
     atol = checks.positive_float(atol, "atol")
     h_max = checks.step_limit(h_max, "h_max")
     max_steps = checks.positive_int(max_steps, "max_steps")
+    max_aspect = checks.aspect_limit(max_aspect, "max_aspect")
+    max_cpu_seconds = checks.time_budget(max_cpu_seconds, "max_cpu_seconds")
     shape_tensors = checks.choice(shape_tensors, "shape_tensors", tuple(SHAPE_TENSOR_METHODS))
     if shape_tensors == "quadrature" and dim == 2:
         raise ValueError("shape_tensors: 'quadrature' integrates over the sphere and is 3-D "
@@ -212,6 +222,7 @@ def simulate(
     status = integrate_trajectory(
         model, stepper, pack_params(G, l0), y0, np.ascontiguousarray(frame), mu0, t_out, rtol,
         atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out, obs_out, stats,
+        max_aspect, max_cpu_seconds,
     )
     rows = int(stats[3]) - (1 if extra_row and stats[3] == m else 0)
     df = trajectory_frame(dim, t_out[:rows], y_out[:rows], frame_out[:rows], mu_out[:rows],
@@ -220,10 +231,15 @@ def simulate(
         status=STATUS_LABELS[status], n_steps=int(stats[0]), n_rejected=int(stats[1]),
         n_rhs=int(stats[2]), G=G, dim=dim, velocity_gradient=l0.tolist(), method=method,
     )
-    if status != 0:
+    if status != STATUS_OK:
+        t_last = t_out[stats[3] - 1] if stats[3] else 0.0
+        why = {STATUS_MAX_ASPECT: f": the aspect ratio exceeded max_aspect = {max_aspect:g} "
+                                  "(the particle stretches without bound)",
+               STATUS_BUDGET: f": the CPU-time budget max_cpu_seconds = {max_cpu_seconds:g} "
+                              "ran out"}.get(status, "")
         warnings.warn(
-            f"integration stopped at t = {t_out[stats[3] - 1] if stats[3] else 0.0:.6g} "
-            f"with status {STATUS_LABELS[status]!r}; the trajectory is truncated",
+            f"integration stopped at t = {t_last:.6g} with status "
+            f"{STATUS_LABELS[status]!r}{why}; the trajectory is truncated",
             IntegrationWarning,
             stacklevel=2,
         )

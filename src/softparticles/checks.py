@@ -80,6 +80,28 @@ def step_limit(value, name: str = "h_max") -> float:
     return out
 
 
+def aspect_limit(value, name: str = "max_aspect") -> float:
+    """A limit on the aspect ratio a_max/a_min: a number > 1, or inf (no limit)."""
+    out = step_limit(value, name)
+    if not out > 1.0:
+        raise ValueError(f"{name}: must be > 1 (inf for no limit), got {out}")
+    return out
+
+
+def time_budget(value, name: str = "max_cpu_seconds") -> float:
+    """A CPU-time budget in seconds: a number > 0, or inf (no budget).
+
+    A finite budget needs the per-thread CPU clock (Linux and macOS).
+    """
+    out = step_limit(value, name)
+    if math.isfinite(out):
+        from .kernels.drivers.clock import HAS_THREAD_CLOCK  # plain Python: nothing compiles
+        if not HAS_THREAD_CLOCK:
+            raise ValueError(f"{name}: a CPU-time budget needs a per-thread CPU clock, which "
+                             "this platform lacks; leave it at inf (max_steps bounds the work)")
+    return out
+
+
 def choice(value, name: str, options) -> str:
     """One of the strings ``options``, with a "did you mean" for a near miss."""
     if not isinstance(value, str) or value not in options:

@@ -169,6 +169,11 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--max-steps", type=int, default=2_000_000,
                      help="budget of attempted steps; beyond it the integration stops with "
                      "status max_steps")
+    sim.add_argument("--max-aspect", type=float, default=1e4,
+                     help="stop with status max_aspect once a_max/a_min exceeds this (the "
+                     "particle stretches without bound); inf to follow it further")
+    sim.add_argument("--max-cpu-seconds", type=float, default=float("inf"),
+                     help="CPU-time budget; beyond it the integration stops with status budget")
     sim.add_argument("--shape-tensors", default="closed_form",
                      choices=("closed_form", "quadrature"),
                      help="closed_form (Carlson integrals) or quadrature (eq. 3.17 on the "
@@ -279,7 +284,8 @@ def _simulate(args, parser) -> int:
                 lam=args.lam, axes=args.axes, orientation_deg=args.orientation,
                 t_end=args.t_end, t_eval=args.t_eval, n_out=args.n_out, rtol=args.rtol,
                 atol=args.atol, dim=args.dim, tau0=matrices.get("--tau0"), h_max=args.h_max,
-                max_steps=args.max_steps, shape_tensors=args.shape_tensors,
+                max_steps=args.max_steps, max_aspect=args.max_aspect,
+                max_cpu_seconds=args.max_cpu_seconds, shape_tensors=args.shape_tensors,
                 method=args.method, stiff_below_G=args.stiff_below_G,
             )
     except ValueError as exc:

@@ -24,6 +24,9 @@ STATUS = (
     ("max_steps", "the step budget (max_steps) ran out"),
     ("step_underflow", "the step size fell below the rounding of t"),
     ("non_finite", "the state became NaN or infinite"),
+    ("budget", "the case's CPU-time budget (max_cpu_seconds) ran out"),
+    ("max_aspect", "simulate only: stopped once the aspect ratio exceeded max_aspect (the "
+                   "particle stretches without bound; a study classifies it as stretching)"),
 )
 REGIME = (
     ("steady", "a fixed shape and orientation (the material tank-treads)"),

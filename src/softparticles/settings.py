@@ -25,7 +25,8 @@ __all__ = ["AUTO_EXPLICIT", "CLASSIFICATION_DEFAULTS", "INTEGRATION_DEFAULTS", "
 
 #: Integration settings and their defaults.
 INTEGRATION_DEFAULTS = {"t_end": 200.0, "rtol": 1e-6, "atol": 1e-9, "max_steps": 500_000,
-                        "h_max": float("inf"), "method": "auto", "stiff_below_G": None}
+                        "h_max": float("inf"), "max_cpu_seconds": float("inf"), "method": "auto",
+                        "stiff_below_G": None}
 #: Classification settings and their defaults.
 CLASSIFICATION_DEFAULTS = {
     "transient": 20.0,

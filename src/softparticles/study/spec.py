@@ -89,13 +89,6 @@ def _stiff_below_g(value, name: str) -> float | None:
     return None if value is None else _nonnegative(value, name)
 
 
-def _max_aspect(value, name: str) -> float:
-    out = _positive(value, name)
-    if not out > 1.0:
-        raise ValueError(f"{name}: must be > 1, got {out}")
-    return out
-
-
 def _lam(value, name: str) -> float:
     out = _finite(value, name)
     try:
@@ -114,16 +107,20 @@ def _ratio(value, name: str) -> float:
     return out
 
 
+#: Settings added after the first release, whose default leaves a spec's hash as it was.
+OPTIONAL_SETTINGS = (("integration", "max_cpu_seconds"),)
+DEFAULTS_OF = {"integration": INTEGRATION_DEFAULTS, "classification": CLASSIFICATION_DEFAULTS}
+
 AXIS_RULES = {"G": _positive, "aspect_b": _positive, "aspect_c": _positive,
               "a_over_b": _ratio, "a_over_c": _ratio, "theta0_deg": _finite,
               "phi0_deg": _finite, "psi0_deg": _finite, "lam": _lam}
 INTEGRATION_RULES = {"t_end": _positive, "rtol": checks.relative_tolerance, "atol": _positive,
                      "max_steps": checks.positive_int, "h_max": checks.step_limit,
-                     "method": _method,
+                     "max_cpu_seconds": checks.time_budget, "method": _method,
                      "stiff_below_G": _stiff_below_g}
 CLASSIFICATION_RULES = {"transient": _nonnegative, "periods": checks.positive_int,
                         "steady_tol": _positive, "steady_hold": _nonnegative,
-                        "max_aspect": _max_aspect, "min_amplitude": _nonnegative,
+                        "max_aspect": checks.aspect_limit, "min_amplitude": _nonnegative,
                         "early_stop": checks.boolean}
 
 
@@ -650,6 +647,9 @@ def canonical(spec: dict) -> dict:
     """
     out = {section: dict(table) for section, table in spec.items() if section != "plot"}
     del out["study"]["output"]
+    for section, name in OPTIONAL_SETTINGS:  # left out at their default: the hash of a spec
+        if out[section][name] == DEFAULTS_OF[section][name]:  # written before they existed
+            del out[section][name]                            # is unchanged
     return out
 
 

@@ -7,7 +7,12 @@ frame and log squared axes, theta, the stress polarization ``Xi`` and the observ
 :data:`OBSERVABLES` (:mod:`..model.observables`, the same kernels as the studies' signals).
 
 The observer's arrays, ``obs`` (:func:`new_state`, with the caller's output arrays first):
-``(t_out, y_out, frame_out, mu_out, xi_out, theta_out, obs_out, rows, scratch...)``.
+``(t_out, y_out, frame_out, mu_out, xi_out, theta_out, obs_out, rows, scratch...,
+stretched)``.
+
+Its settings vector holds ``ln(max_aspect)``: once the aspect ratio a_max/a_min at the end of
+a step exceeds it, the observer stops the integration and sets ``obs[STRETCHED][0]``, as a
+study stops a case it classifies as stretching.
 """
 
 from __future__ import annotations
@@ -27,18 +32,21 @@ from ..model.observables import (
 from ..model.rhs import rhs
 from ..ode.dense import dense_eval
 from ..ode.registry import extend_dense
-from .observer import CONTINUE
+from .observer import CONTINUE, STOP
 from .tracking import follow_labels, new_tracking_workspace, start_labels
 
 OBSERVABLES = ("omega1", "omega2", "mu_int", "N1", "N2", "phi", "psi")
 N_OBSERVABLES = len(OBSERVABLES)
+#: Index in ``obs`` of the flag set when the aspect ratio exceeded ``max_aspect``.
+STRETCHED = 21
 
 
 @jit(allocates=True)
 def new_state(n, e0, mu0, t_out, y_out, frame_out, mu_out, xi_out, theta_out, obs_out):
     """The observer's arrays: the outputs, then its scratch (the frame starts at ``e0``, ``mu0``).
 
-    ``rows`` (int64[1]) counts the rows written.
+    ``rows`` (int64[1]) counts the rows written; ``obs[STRETCHED]`` (int64[1]) says whether
+    the integration was stopped at ``max_aspect``.
     """
     return (t_out, y_out, frame_out, mu_out, xi_out, theta_out, obs_out,
             np.zeros(1, dtype=np.int64),
@@ -47,7 +55,8 @@ def new_state(n, e0, mu0, t_out, y_out, frame_out, mu_out, xi_out, theta_out, ob
             np.zeros(3, dtype=np.int64), np.empty(1),  # established, theta
             np.empty(n), np.empty(n),  # y_tmp, f_tmp
             np.empty((3, 3)), np.empty((3, 3)),  # tau, xi
-            new_tracking_workspace())
+            new_tracking_workspace(),
+            np.zeros(1, dtype=np.int64))  # stretched
 
 
 @jit
@@ -57,7 +66,7 @@ def _record(dim, material, protocol, params, t, q, d_p, y_at, obs):
     ``q`` and ``d_p`` are the principal axes and ``D^p`` of the RHS evaluated at ``y_at``.
     """
     (_, y_out, frame_out, mu_out, xi_out, theta_out, obs_out, rows, e, mu_lab, _, _, _, _, _,
-     theta, _, _, tau, xi, _) = obs
+     theta, _, _, tau, xi, _, _) = obs
     row = rows[0]
     for r in range(3):
         mu_out[row, r] = mu_lab[r]
@@ -81,7 +90,7 @@ def _record(dim, material, protocol, params, t, q, d_p, y_at, obs):
 def start(dim, material, protocol, params, ws, settings, t_end, y, f, obs):
     """Label the initial state (its RHS just evaluated) and write the rows at t <= 0."""
     (t_out, _, _, _, _, _, _, rows, e, mu_lab, e_tmp, mu_tmp, _, _, established, theta, _, _,
-     _, _, _) = obs
+     _, _, _, _) = obs
     theta[0] = start_labels(dim, e, mu_lab, established, ws[WS_AXES], ws[WS_LOG_AXES, 0], e_tmp,
                             mu_tmp)
     while rows[0] < t_out.shape[0] and t_out[rows[0]] <= 0.0:
@@ -93,7 +102,7 @@ def step(dim, material, protocol, model, stepper, params, ws, sws, settings, t, 
          y_new, f_new, dense, counts, obs):
     """Write the rows of the output times in ``(t, t_new]`` and carry the labels to t_new."""
     (t_out, _, _, _, _, _, _, rows, e, mu_lab, _, _, q_save, mu_save, established, theta,
-     y_tmp, f_tmp, _, _, tws) = obs
+     y_tmp, f_tmp, _, _, tws, stretched) = obs
     n_out = t_out.shape[0]
     copy_matrix(ws[WS_AXES], q_save)
     copy_vector(ws[WS_LOG_AXES, 0], mu_save)
@@ -115,6 +124,15 @@ def step(dim, material, protocol, model, stepper, params, ws, sws, settings, t, 
     if s_done < 1.0:
         follow_labels(dim, h, y, dense, s_done, 1.0, e, mu_lab, established, q_save, mu_save,
                       theta, tws)
+    # mu_lab now holds the log squared semi-axes at t_new.
+    lo = min(mu_lab[0], mu_lab[1])
+    hi = max(mu_lab[0], mu_lab[1])
+    if dim == 3:
+        lo = min(lo, mu_lab[2])
+        hi = max(hi, mu_lab[2])
+    if 0.5 * (hi - lo) > settings[0]:
+        stretched[0] = 1
+        return STOP
     return CONTINUE
 
 

@@ -33,10 +33,10 @@ from ..ode.registry import new_workspace as new_stepper_workspace
 from .loop import integrate
 
 #: The settings vector of a chunk, in this order: the step loop's, then the observer's.
-LOOP_SETTINGS = ("t_end", "rtol", "atol", "max_steps", "h_max")
+LOOP_SETTINGS = ("t_end", "rtol", "atol", "max_steps", "h_max", "max_cpu_seconds")
 SETTING_NAMES = (*LOOP_SETTINGS, *ANALYSIS_SETTINGS)
 N_SETTINGS = len(SETTING_NAMES)
-T_END, RTOL, ATOL, MAX_STEPS, H_MAX = range(len(LOOP_SETTINGS))
+T_END, RTOL, ATOL, MAX_STEPS, H_MAX, MAX_CPU_SECONDS = range(len(LOOP_SETTINGS))
 N_LOOP_SETTINGS = len(LOOP_SETTINGS)
 #: A case's initial shape, in this order: ``b/a``, ``c/a`` (1 in 2-D) and the angles theta,
 #: phi, psi of its axes (radians, ``model.initial.frame_from_angles``).
@@ -84,7 +84,7 @@ def case_kernel(model, stepper):
                   settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
                   np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n), np.empty(n),
                   settings[T_END], settings[RTOL], settings[ATOL], settings[H_MAX],
-                  int(settings[MAX_STEPS]), 0.0)
+                  int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS], 0.0)
 
     return run_case
 

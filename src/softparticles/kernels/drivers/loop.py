@@ -11,12 +11,19 @@ from __future__ import annotations
 import importlib
 
 from ..._jit import forwarding, jit, specialise_on_literal
-from ...codes import STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK, model_parts
+from ...codes import STATUS_BUDGET, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK, model_parts
 from ..analysis.observer import OBSERVERS, RETRY, STOP
 from ..math.linalg import copy_vector
 from ..model.rhs import rhs
 from ..ode.control import STEP_ACCEPTED, STEP_REJECTED, all_finite, initial_step
 from ..ode.registry import attempt, initial_step_order
+from .clock import thread_cpu_ns
+
+#: The CPU-time budget is checked every this many attempted steps (a clock read costs about as
+#: much as a hundredth of the cheapest step).
+BUDGET_CHECK_EVERY = 64
+#: A budget longer than this (seconds) is no budget: it keeps the deadline in int64.
+_NO_BUDGET_BEYOND = 1e9
 
 _OBSERVER_MODULES = tuple(importlib.import_module(f"..analysis.{name}", __package__)
                           for name in OBSERVERS)
@@ -60,7 +67,8 @@ for _plain, _name in ((observe_start, "start"), (observe_step, "step"),
 
 @jit
 def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_new, f_new,
-              dense, counts, y_tmp, f_tmp, t_end, rtol, atol, h_max, max_steps, h_fixed):
+              dense, counts, y_tmp, f_tmp, t_end, rtol, atol, h_max, max_steps, max_cpu_seconds,
+              h_fixed):
     """Integrate from (0, y) to ``t_end`` (or until the observer stops it); returns the status.
 
     Parameters
@@ -88,6 +96,9 @@ def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_
     t_end, rtol, atol, h_max : float
     max_steps : int
         Budget of attempted steps (accepted + rejected).
+    max_cpu_seconds : float
+        Budget of CPU time of the calling thread (``inf``: none); checked after every
+        :data:`BUDGET_CHECK_EVERY` attempts, so it is exceeded by at most that many steps.
     h_fixed : float
         If positive, fixed steps of this size without error control (for order tests).
 
@@ -107,11 +118,20 @@ def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_
         h = initial_step(model, params, ws, 0.0, y, f, t_end, rtol, atol, y_tmp, f_tmp,
                          initial_step_order(stepper))
         counts[2] += 1
+    timed = max_cpu_seconds < _NO_BUDGET_BEYOND
+    deadline = 0
+    if timed:
+        deadline = thread_cpu_ns() + int(max_cpu_seconds * 1e9)
     t = 0.0
     status = STATUS_OK
     while t < t_end:
-        if counts[0] + counts[1] >= max_steps:
+        attempts = counts[0] + counts[1]
+        if attempts >= max_steps:
             status = STATUS_MAX_STEPS
+            break
+        if (timed and attempts > 0 and attempts % BUDGET_CHECK_EVERY == 0
+                and thread_cpu_ns() >= deadline):
+            status = STATUS_BUDGET
             break
         code, h, h_next, last = attempt(stepper, model, params, ws, sws, t, y, f, y_new, f_new,
                                         dense, t_end, h, h_max, h_fixed, rtol, atol, counts)

@@ -7,13 +7,14 @@ per model variant and stepper like the batch engine's per-case kernels.
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
 from ..._jit import jit
-from ...codes import model_parts
+from ...codes import STATUS_MAX_ASPECT, STATUS_OK, model_parts
 from ..analysis.observer import OBSERVER_SAMPLER
-from ..analysis.sampler import N_OBSERVABLES, OBSERVABLES, new_state
+from ..analysis.sampler import N_OBSERVABLES, OBSERVABLES, STRETCHED, new_state
 from ..model.layout import n_state, new_workspace
 from ..ode.dense import N_DENSE
 from ..ode.registry import new_workspace as new_stepper_workspace
@@ -28,25 +29,29 @@ def trajectory_kernel(model, stepper):
     -------
     numba dispatcher
         ``run(params, y0, e0, mu0, t_out, rtol, atol, h_max, max_steps, h_fixed, y_out,
-        frame_out, mu_out, xi_out, theta_out, obs_out, stats) -> status``, see
-        :func:`integrate_trajectory`.
+        frame_out, mu_out, xi_out, theta_out, obs_out, stats, ln_max_aspect,
+        max_cpu_seconds) -> status``, see :func:`integrate_trajectory`.
     """
     n = n_state(model_parts(model)[0])
 
     @jit(allocates=True)
     def run(params, y0, e0, mu0, t_out, rtol, atol, h_max, max_steps, h_fixed, y_out, frame_out,
-            mu_out, xi_out, theta_out, obs_out, stats):
+            mu_out, xi_out, theta_out, obs_out, stats, ln_max_aspect, max_cpu_seconds):
         obs = new_state(n, e0, mu0, t_out, y_out, frame_out, mu_out, xi_out, theta_out, obs_out)
         counts = np.zeros(3, dtype=np.int64)
+        settings = np.empty(1)
+        settings[0] = ln_max_aspect
         status = integrate(stepper, OBSERVER_SAMPLER, model, params, new_workspace(),
-                           new_stepper_workspace(stepper, n), obs, np.empty(0), y0.copy(),
+                           new_stepper_workspace(stepper, n), obs, settings, y0.copy(),
                            np.empty(n), np.empty(n), np.empty(n), np.empty((N_DENSE, n)),
                            counts, np.empty(n), np.empty(n), t_out[t_out.shape[0] - 1], rtol,
-                           atol, h_max, max_steps, h_fixed)
+                           atol, h_max, max_steps, max_cpu_seconds, h_fixed)
         stats[0] = counts[0]
         stats[1] = counts[1]
         stats[2] = counts[2]
         stats[3] = obs[7][0]
+        if status == STATUS_OK and obs[STRETCHED][0] != 0:
+            status = STATUS_MAX_ASPECT
         return status
 
     return run
@@ -54,7 +59,7 @@ def trajectory_kernel(model, stepper):
 
 def integrate_trajectory(model, stepper, params, y0, e0, mu0, t_out, rtol, atol, h_max,
                          max_steps, h_fixed, y_out, frame_out, mu_out, xi_out, theta_out, obs_out,
-                         stats):
+                         stats, max_aspect=math.inf, max_cpu_seconds=math.inf):
     """Integrate from t = 0 to ``t_out[-1]`` and fill one output row per time in ``t_out``.
 
     Parameters
@@ -86,6 +91,10 @@ def integrate_trajectory(model, stepper, params, y0, e0, mu0, t_out, rtol, atol,
         Outputs (``analysis.sampler.OBSERVABLES``); rows after a failure are left untouched.
     stats : int64[4]
         Output ``(accepted steps, rejected steps, RHS evaluations, rows written)``.
+    max_aspect : float
+        Stop (status ``max_aspect``) once a_max/a_min exceeds it; ``inf``: never.
+    max_cpu_seconds : float
+        CPU-time budget (status ``budget``); ``inf``: none.
 
     Returns
     -------
@@ -94,7 +103,8 @@ def integrate_trajectory(model, stepper, params, y0, e0, mu0, t_out, rtol, atol,
     """
     return trajectory_kernel(int(model), int(stepper))(
         params, y0, e0, mu0, t_out, float(rtol), float(atol), float(h_max), int(max_steps),
-        float(h_fixed), y_out, frame_out, mu_out, xi_out, theta_out, obs_out, stats)
+        float(h_fixed), y_out, frame_out, mu_out, xi_out, theta_out, obs_out, stats,
+        math.log(max_aspect), float(max_cpu_seconds))
 
 
 __all__ = ["N_OBSERVABLES", "OBSERVABLES", "integrate_trajectory", "trajectory_kernel"]
