@@ -181,7 +181,7 @@ def test_3d_planar_extension_has_a_fold():
         curve = steady_state_curve([0.1, 0.2, 0.26, 0.28, 0.3], flow="planar_extension")
     assert curve.converged.tolist() == [True, True, True, False, False]
     assert 0.2660 < curve.attrs["G_reached"] < 0.2661
-    df = simulate(0.3, flow="planar_extension", t_end=15.0, n_out=4)
+    df = simulate(0.3, flow="planar_extension", t_end=15.0, n_out=4, max_aspect=np.inf)
     assert np.all(np.diff(np.log(df.omega1)) < -2.0)  # b/a falls ever faster, ~1e-6 at t = 15
     assert df.omega1.iloc[-1] < 1e-5
     with pytest.raises(ContinuationError, match="no steady state found"):
