@@ -17,9 +17,11 @@ from .schema import REGIME_LABELS, STATUS_LABELS, SUMMARY_COLUMNS
 #: explicit stepper of "auto", Simpson window means, turn-limited steps; 3: the 3-D right-hand
 #: side's frame changes reordered, 3-D results differ in rounding; 4: a process that loaded
 #: kernels other processes had compiled could run a case through another dimension's or
-#: stepper's kernel, so datasets of revision 3 may hold such rows). Stored in a study's
-#: manifest: a dataset of another revision is not resumed, so no dataset mixes two engines.
-ENGINE_REVISION = 4
+#: stepper's kernel, so datasets of revision 3 may hold such rows; 5: the amplitudes, and the
+#: theta minima of the trembling test, from extremes located on the dense output). Stored in a
+#: study's manifest: a dataset of another revision is not resumed, so no dataset mixes two
+#: engines.
+ENGINE_REVISION = 5
 
 
 def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classification: dict,

@@ -47,7 +47,14 @@ from ..model.rhs import rhs
 from ..ode.dense import dense_eval
 from ..ode.registry import extend_dense
 from .classify import MIN_OSCILLATIONS, SUSTAINED, classify
-from .events import locate_theta_level, locate_theta_maximum, theta_rate_from_eig
+from .events import (
+    axis_ratio_rates,
+    locate_axis_ratio_extremum,
+    locate_theta_level,
+    locate_theta_maximum,
+    locate_theta_minimum,
+    theta_rate_from_eig,
+)
 from .observer import CONTINUE, RETRY, STOP
 from .tracking import follow_labels, new_tracking_workspace, start_labels, turns_in_one_piece
 
@@ -110,7 +117,10 @@ S_REGIME_EARLY = 7
 N_INT_STATE = 8
 S_STEADY_SINCE, S_LNASP_MAX, S_RATE_PREV, S_RESIDUAL, S_D0_12, S_MAX_LN_ASPECT = range(6)
 S_FINAL_WINDOW = 6  # start of the final window
-N_FLOAT_STATE = 7
+S_RATE1_PREV, S_RATE2_PREV = 7, 8  # rates of ln(b/a), ln(c/a) at the last step's end
+N_FLOAT_STATE = 9
+#: A signal varying by less than this (relative) over a step is not searched for an extremum.
+FLAT = 1e-12
 
 
 @jit(allocates=True)
@@ -264,6 +274,7 @@ def start(dim, material, protocol, params, ws, settings, t_end, y, f, obs):
     signals(dim, material, params, q_rhs, ws[WS_STRAIN_RATE], y, mu_lab, theta[0],
             floats[S_D0_12], sig_prev, tau, xi)
     _, floats[S_RATE_PREV] = theta_rate_from_eig(dim, q_rhs, mu_rhs, f, e, theta[0], m3)
+    floats[S_RATE1_PREV], floats[S_RATE2_PREV] = axis_ratio_rates(dim, e, m3)
     floats[S_LNASP_MAX] = sig_prev[S_LNASP]
     # Until the final window opens, its checkpoint is t = 0 (a case may stop before).
     cp_theta[0] = sig_prev[S_THETA]
@@ -286,7 +297,7 @@ def _advance(dim, stepper, model, material, params, ws, sws, t, h, one_piece, y,
 
     ``ws`` holds the decomposition at ``y_new`` from the step's last RHS; it is kept, since the
     midpoint's RHS overwrites it. Returns the rate of theta at the end and whether the dense
-    output was raised to full order.
+    output was raised to full order, and the rates of ln(b/a) and ln(c/a) at the end.
     """
     (y_mid, _, _, f_tmp, e, e_start, _, q_save, dp_save, m3, _, tau, xi, mu_lab, _, mu_save, _,
      theta, established, sig, _, sig_mid, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _, floats,
@@ -312,7 +323,8 @@ def _advance(dim, stepper, model, material, params, ws, sws, t, h, one_piece, y,
                   tws)
     signals(dim, material, params, q_save, dp_save, y_new, mu_lab, theta[0], d0_12, sig, tau, xi)
     _, rate = theta_rate_from_eig(dim, q_save, mu_save, f_new, e, theta[0], m3)
-    return rate, refined
+    rate1, rate2 = axis_ratio_rates(dim, e, m3)  # m3 holds dPsi/dt at the end
+    return rate, refined, rate1, rate2
 
 
 @jit(inline="always")
@@ -321,7 +333,8 @@ def _events(dim, stepper, model, params, ws, sws, t, h, transient, theta_start, 
     """Half-turns and maxima of theta inside the step, located on the dense output.
 
     For DOP853 the dense output is first raised from the Hermite cubic to its full order (ws is
-    not needed any more this step).
+    not needed any more this step). Returns the step fractions of the half-turn and of the
+    maximum recorded in this step (-1 where none) and whether the dense output is raised.
     """
     (_, y_tmp, yd_tmp, _, _, e_start, _, _, _, m3, q3, _, _, _, _, _, v3, theta, _, sig,
      sig_prev, sig_mid, cum, _, ev_t, ev_theta, ev_lnasp, ev_cum, ev_min, ev_max, run_min,
@@ -329,8 +342,11 @@ def _events(dim, stepper, model, params, ws, sws, t, h, transient, theta_start, 
     rate_prev = floats[S_RATE_PREV]
     lvl_start = math.floor((theta_start + 0.5 * math.pi) / math.pi)
     lvl_end = math.floor((theta[0] + 0.5 * math.pi) / math.pi)
+    s_half = -1.0
+    s_osc = -1.0
     if not refined and (lvl_end != lvl_start or (rate_prev > 0.0 and rate <= 0.0)):
         extend_dense(stepper, model, params, ws, sws, t, y, y_new, h, dense, counts)
+        refined = True
     if lvl_end != lvl_start:
         direction = 1 if lvl_end > lvl_start else -1
         level = (max(lvl_start, lvl_end)) * math.pi - 0.5 * math.pi
@@ -345,6 +361,7 @@ def _events(dim, stepper, model, params, ws, sws, t, h, transient, theta_start, 
                           ints[S_N_HALF], ev_t, ev_cum, ev_theta, ev_lnasp, ev_min, ev_max,
                           run_min, run_max)
             ints[S_N_HALF] += 1
+            s_half = s_ev
     if rate_prev > 0.0 and rate <= 0.0:
         s_ev, th_ev = locate_theta_maximum(dim, h, y, dense, e_start, theta_start, rate_prev,
                                            rate, y_tmp, yd_tmp, m3, q3, v3)
@@ -353,6 +370,59 @@ def _events(dim, stepper, model, params, ws, sws, t, h, transient, theta_start, 
             _record_event(OSC, t_ev, s_ev, h, cum, sig_prev, sig_mid, sig, th_ev, ints[S_N_OSC],
                           ev_t, ev_cum, ev_theta, ev_lnasp, ev_min, ev_max, run_min, run_max)
             ints[S_N_OSC] += 1
+            s_osc = s_ev
+    return s_half, s_osc, refined
+
+
+@jit(inline="always")
+def _interior_extremes(dim, stepper, model, params, ws, sws, t, h, s_half, s_osc, refined,
+                       theta_start, rate, rate1, rate2, y, y_new, dense, counts, state):
+    """Fold the extremes of theta, b/a and c/a inside the step into the signal ranges.
+
+    The step ends are folded in by :func:`_accumulate`; an extremum between them, where the
+    signal's rate changes sign, is located on the dense output (raised to full order first for
+    DOP853), like theta's maxima. It goes to the range of the event interval it lies in (the
+    one a half-turn or maximum in this step closed, or the running one) and to the final
+    window's; not to the steady test's range, which stays a test on the step ends. Theta's
+    maxima are the oscillation events themselves. A signal that varies by less than
+    ``FLAT * (1 + |value|)`` over the step (a steady state, whose rates only jitter) is not
+    searched.
+    """
+    (_, y_tmp, yd_tmp, _, _, e_start, e_tmp, _, _, m3, q3, _, _, _, mu_start, mu_save, v3, _,
+     established, sig, sig_prev, sig_mid, _, _, _, _, _, _, ev_min, ev_max, run_min, run_max,
+     _, _, _, _, ints, floats, _) = state
+    for j in range(N_RANGE if dim == 3 else N_RANGE - 1):
+        before = (floats[S_RATE_PREV] if j == S_THETA
+                  else (floats[S_RATE1_PREV] if j == S_OMEGA1 else floats[S_RATE2_PREV]))
+        after = rate if j == S_THETA else (rate1 if j == S_OMEGA1 else rate2)
+        turns = (before > 0.0 and after <= 0.0) or (before < 0.0 and after >= 0.0)
+        if not turns or (j == S_THETA and before > 0.0):  # theta's maxima: the events
+            continue
+        variation = max(abs(sig_mid[j] - sig_prev[j]), abs(sig[j] - sig_mid[j]))
+        if variation <= FLAT * (1.0 + abs(sig_mid[j])):
+            continue
+        if not refined:
+            extend_dense(stepper, model, params, ws, sws, t, y, y_new, h, dense, counts)
+            refined = True
+        if j == S_THETA:
+            s_x, value = locate_theta_minimum(dim, h, y, dense, e_start, theta_start, before,
+                                              after, y_tmp, yd_tmp, m3, q3, v3)
+        else:
+            s_x, value = locate_axis_ratio_extremum(j, dim, h, y, dense, e_start, mu_start,
+                                                    established, before, after, y_tmp, yd_tmp,
+                                                    m3, q3, v3, e_tmp, mu_save)
+        for kind in (HALF, OSC):
+            s_ev = s_half if kind == HALF else s_osc
+            if 0.0 <= s_ev and s_x < s_ev:  # inside the interval this step's event closed
+                slot = ((ints[S_N_HALF] if kind == HALF else ints[S_N_OSC]) - 1
+                        ) % EVENT_CAPACITY
+                ev_min[kind, slot, j] = min(ev_min[kind, slot, j], value)
+                ev_max[kind, slot, j] = max(ev_max[kind, slot, j], value)
+            else:
+                run_min[kind, j] = min(run_min[kind, j], value)
+                run_max[kind, j] = max(run_max[kind, j], value)
+        run_min[2, j] = min(run_min[2, j], value)
+        run_max[2, j] = max(run_max[2, j], value)
 
 
 @jit(inline="always")
@@ -448,13 +518,19 @@ def step(dim, material, protocol, model, stepper, params, ws, sws, settings, t, 
     ints[S_TURN_RETRIES] = 0
     transient, _, steady_tol, _, _, _, _ = _analysis_settings(settings)
     theta_start = theta[0]
-    rate, refined = _advance(dim, stepper, model, material, params, ws, sws, t, h, one_piece, y,
-                             y_new, f_new, dense, counts, state)
-    _events(dim, stepper, model, params, ws, sws, t, h, transient, theta_start, rate, refined,
-            y, y_new, dense, counts, state)
+    copy_vector(mu_lab, state[14])  # the labelled axes at the step's start
+    rate, refined, rate1, rate2 = _advance(dim, stepper, model, material, params, ws, sws, t, h,
+                                           one_piece, y, y_new, f_new, dense, counts, state)
+    s_half, s_osc, refined = _events(dim, stepper, model, params, ws, sws, t, h, transient,
+                                     theta_start, rate, refined, y, y_new, dense, counts, state)
+    if t_new >= transient:
+        _interior_extremes(dim, stepper, model, params, ws, sws, t, h, s_half, s_osc, refined,
+                           theta_start, rate, rate1, rate2, y, y_new, dense, counts, state)
     _accumulate(dim, h, t_new, floats[S_FINAL_WINDOW], steady_tol, y_new, f_new, state)
     copy_vector(sig, sig_prev)
     floats[S_RATE_PREV] = rate
+    floats[S_RATE1_PREV] = rate1
+    floats[S_RATE2_PREV] = rate2
     return _settled(t_new, last, settings, state)
 
 
