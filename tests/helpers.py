@@ -55,15 +55,18 @@ def frame_from_angles(angles):
     return rotation_from_angles(*angles)
 
 
-def model_rhs(dim, G, l0=SHEAR, shape_tensors=0):
-    """``f(y)`` of the package's right-hand side (a compiled kernel) for a steady flow ``l0``."""
+def model_rhs(dim, G, l0=SHEAR, shape_tensors=0, viscosity_ratio=0.0, material=0, Jm=np.inf):
+    """``f(y)`` of the package's right-hand side (a compiled kernel) for a steady flow ``l0``.
+
+    ``material`` is a ``codes.MATERIAL_*`` (``Jm`` its Gent extensibility).
+    """
     from softparticles.codes import model_code
     from softparticles.kernels.model.layout import new_workspace
     from softparticles.kernels.model.params import pack_params
     from softparticles.kernels.model.rhs import compiled_rhs
 
-    kernel = compiled_rhs(model_code(dim, shape_tensors))
-    params = pack_params(G, l0)
+    kernel = compiled_rhs(model_code(dim, shape_tensors, material))
+    params = pack_params(G, l0, viscosity_ratio, Jm)
     ws = new_workspace()
 
     def f(y, t=0.0):
@@ -76,7 +79,8 @@ def model_rhs(dim, G, l0=SHEAR, shape_tensors=0):
 
 
 def run_trajectory(dim, stepper, G, y0, frame, mu0, t_out, rtol=1e-10, atol=1e-12, h_fixed=0.0,
-                   max_steps=10**7, l0=SHEAR, h_max=np.inf):
+                   max_steps=10**7, l0=SHEAR, h_max=np.inf, viscosity_ratio=0.0, material=0,
+                   Jm=np.inf):
     """The trajectory kernel from ``y0``; returns ``(status, y_out, stats)``."""
     from softparticles.codes import model_code
     from softparticles.kernels.drivers.trajectory import N_OBSERVABLES, integrate_trajectory
@@ -87,7 +91,8 @@ def run_trajectory(dim, stepper, G, y0, frame, mu0, t_out, rtol=1e-10, atol=1e-1
     y_out = np.full((m, n), np.nan)
     stats = np.zeros(4, dtype=np.int64)
     status = integrate_trajectory(
-        model_code(dim), stepper, pack_params(G, l0), np.ascontiguousarray(y0, dtype=float),
+        model_code(dim, 0, material), stepper, pack_params(G, l0, viscosity_ratio, Jm),
+        np.ascontiguousarray(y0, dtype=float),
         np.ascontiguousarray(frame, dtype=float), mu0, t_out, rtol, atol, h_max, max_steps,
         h_fixed, y_out, np.full((m, 3, 3), np.nan), np.full((m, 3), np.nan),
         np.full((m, 3, 3), np.nan), np.full(m, np.nan), np.full((m, N_OBSERVABLES), np.nan),

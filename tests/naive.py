@@ -540,14 +540,21 @@ def _principal_shape_tensors(axes: np.ndarray, dim: int) -> tuple[np.ndarray, np
     return shape_tensors_quadrature_2d(np.diag(axes), n=n)
 
 
-def particle_state(F: np.ndarray, L0: np.ndarray, G: float, A0: np.ndarray, B0: np.ndarray):
+def particle_state(F: np.ndarray, L0: np.ndarray, G: float, A0: np.ndarray, B0: np.ndarray,
+                   viscosity_ratio: float = 0.0, Jm: float = np.inf):
     """Instantaneous particle fields for a given deformation gradient (GHP11 section 3).
 
     * shape: ``A = F A0 F^T`` (the particle is ``{x : x^T A^-1 x <= 1}``);
-    * neo-Hookean extra stress, (2.6) made dimensionless: ``tau = (F B0 F^T - I) / G``;
+    * neo-Hookean extra stress, (2.6) made dimensionless: ``tau = (F B0 F^T - I) / G``, and the
+      elastic stress ``tau_e``: ``tau`` itself, or for a Gent solid of extensibility ``Jm``
+      ``tau_e = Jm / (Jm - (I1 - 3)) tau`` with ``I1 - 3 = tr(B - I)`` (in 2-D too: the
+      out-of-plane stretch is 1);
     * P, R from the semi-axes ``sqrt(eig(A))`` in the principal frame, rotated to the lab;
-    * (3.19): ``D^p = (I - 2P)^-1 (D0 - P tau)`` (a linear solve on flattened tensors);
-    * (3.16), (3.18), (3.20): ``W^p = W0 - R (tau - 2 D^p)``.
+    * a Kelvin-Voigt particle of viscosity ratio kappa has the stress polarization
+      ``Xi = tau_e + 2 (kappa - 1) D^p`` (the seed's (3.18) ``tau - 2 D^p`` at kappa = 0), so
+      (3.16) ``D^p = D0 - P Xi`` is ``(I + 2 (kappa - 1) P) D^p = D0 - P tau_e`` (a linear
+      solve on flattened tensors; (3.19) at kappa = 0);
+    * (3.16), (3.20): ``W^p = W0 - R Xi``.
 
     Parameters
     ----------
@@ -560,11 +567,15 @@ def particle_state(F: np.ndarray, L0: np.ndarray, G: float, A0: np.ndarray, B0: 
     A0, B0 : numpy.ndarray
         Initial shape tensor ``Z0 Z0^T`` and initial left Cauchy-Green tensor
         ``I + G tau0``, ``(d, d)`` each.
+    viscosity_ratio : float
+        kappa, the particle's viscosity over the fluid's.
+    Jm : float
+        Gent extensibility (``inf``: neo-Hookean).
 
     Returns
     -------
     dict
-        ``A``, ``tau``, ``D``, ``W``, ``Xi`` (``(d, d)`` each, lab frame), ``axes``
+        ``A``, ``tau``, ``tau_e``, ``D``, ``W``, ``Xi`` (``(d, d)`` each, lab frame), ``axes``
         (semi-axes in ``eigh`` order, ascending) and ``Q`` (principal directions, columns).
     """
     d = F.shape[0]
@@ -572,7 +583,9 @@ def particle_state(F: np.ndarray, L0: np.ndarray, G: float, A0: np.ndarray, B0: 
     identity = np.eye(d)
     A = F @ A0 @ F.T
     A = 0.5 * (A + A.T)
-    tau = (F @ B0 @ F.T - identity) / G
+    finger = F @ B0 @ F.T
+    tau = (finger - identity) / G
+    tau_e = tau if np.isinf(Jm) else Jm / (Jm - np.trace(finger - identity)) * tau
     eigvals, Q = np.linalg.eigh(A)
     axes = np.sqrt(eigvals)
     P_principal, R_principal = _principal_shape_tensors(axes, d)
@@ -580,12 +593,14 @@ def particle_state(F: np.ndarray, L0: np.ndarray, G: float, A0: np.ndarray, B0: 
     R = rotate4(R_principal, Q)
     D0 = 0.5 * (L0 + L0.T)
     W0 = 0.5 * (L0 - L0.T)
-    lhs = np.eye(n) - 2.0 * P.reshape(n, n)
-    rhs = (D0 - apply4(P, tau)).ravel()
+    contrast = 2.0 * (viscosity_ratio - 1.0)
+    lhs = np.eye(n) + contrast * P.reshape(n, n)
+    rhs = (D0 - apply4(P, tau_e)).ravel()
     D = np.linalg.solve(lhs, rhs).reshape(d, d)
-    Xi = tau - 2.0 * D
+    Xi = tau_e + contrast * D
     W = W0 - apply4(R, Xi)
-    return {"A": A, "tau": tau, "D": D, "W": W, "Xi": Xi, "axes": axes, "Q": Q}
+    return {"A": A, "tau": tau, "tau_e": tau_e, "D": D, "W": W, "Xi": Xi, "axes": axes, "Q": Q,
+            "P": P, "R": R}
 
 
 def _velocity_gradient(L0: np.ndarray, dim: int) -> np.ndarray:
@@ -597,7 +612,7 @@ def _velocity_gradient(L0: np.ndarray, dim: int) -> np.ndarray:
     return L
 
 
-def rhs_deformation_gradient(t, y, L0, G, A0, B0, dim):
+def rhs_deformation_gradient(t, y, L0, G, A0, B0, dim, viscosity_ratio=0.0, Jm=np.inf):
     """Right-hand side ``dF/dt = L^p F`` of the particle ODE (for ``solve_ivp``).
 
     This is a formulation independent of the paper's (4.1)-(4.4): the state is the
@@ -622,6 +637,8 @@ def rhs_deformation_gradient(t, y, L0, G, A0, B0, dim):
         ``(dim, dim)``: initial shape tensor ``Z0 Z0^T`` and initial ``I + G tau0``.
     dim : int
         2 or 3.
+    viscosity_ratio, Jm : float
+        As in :func:`particle_state`.
 
     Returns
     -------
@@ -630,7 +647,7 @@ def rhs_deformation_gradient(t, y, L0, G, A0, B0, dim):
     """
     F = np.asarray(y, dtype=float).reshape(dim, dim)
     L = _velocity_gradient(L0, dim)
-    state = particle_state(F, L, G, A0, B0)
+    state = particle_state(F, L, G, A0, B0, viscosity_ratio, Jm)
     Lp = state["D"] + state["W"]
     return (Lp @ F).ravel()
 
@@ -645,6 +662,8 @@ def solve_reference(
     tau0=None,
     rtol=1e-12,
     atol=1e-12,
+    viscosity_ratio=0.0,
+    Jm=np.inf,
 ):
     """Integrate the particle ODE (:func:`rhs_deformation_gradient`) with DOP853 from F = I.
 
@@ -668,13 +687,17 @@ def solve_reference(
         Initial extra stress ``(dim, dim)`` (stress-free if None); ``B0 = I + G tau0``.
     rtol, atol : float
         Tolerances passed to ``solve_ivp``.
+    viscosity_ratio, Jm : float
+        The particle's viscosity ratio and Gent extensibility (:func:`particle_state`).
 
     Returns
     -------
     dict
-        Arrays over ``t_eval``: ``t`` ``(n,)``; ``F``, ``A``, ``tau``, ``D`` (particle strain
-        rate ``D^p``), ``W`` (``W^p``), ``Xi = tau - 2 D^p`` (3.18), each ``(n, dim, dim)`` in
-        the lab frame; ``axes_sorted`` ``(n, dim)``, semi-axes from ``eigh(A)``, descending.
+        Arrays over ``t_eval``: ``t`` ``(n,)``; ``F``, ``A``, ``tau``, ``tau_e`` (the elastic
+        stress), ``D`` (particle strain
+        rate ``D^p``), ``W`` (``W^p``), ``Xi = tau_e + 2 (kappa - 1) D^p``, each
+        ``(n, dim, dim)`` in the lab frame; ``axes_sorted`` ``(n, dim)``, semi-axes from
+        ``eigh(A)``, descending.
     """
     t_eval = np.asarray(t_eval, dtype=float)
     L = _velocity_gradient(L0, dim)
@@ -688,7 +711,7 @@ def solve_reference(
         np.eye(dim).ravel(),
         method="DOP853",
         t_eval=t_eval,
-        args=(L, G, A0, B0, dim),
+        args=(L, G, A0, B0, dim, viscosity_ratio, Jm),
         rtol=rtol,
         atol=atol,
     )
@@ -700,6 +723,7 @@ def solve_reference(
         "F": np.empty((n, dim, dim)),
         "A": np.empty((n, dim, dim)),
         "tau": np.empty((n, dim, dim)),
+        "tau_e": np.empty((n, dim, dim)),
         "D": np.empty((n, dim, dim)),
         "W": np.empty((n, dim, dim)),
         "Xi": np.empty((n, dim, dim)),
@@ -707,9 +731,9 @@ def solve_reference(
     }
     for k in range(n):
         F = sol.y[:, k].reshape(dim, dim)
-        state = particle_state(F, L, G, A0, B0)
+        state = particle_state(F, L, G, A0, B0, viscosity_ratio, Jm)
         out["F"][k] = F
-        for key in ("A", "tau", "D", "W", "Xi"):
+        for key in ("A", "tau", "tau_e", "D", "W", "Xi"):
             out[key][k] = state[key]
         out["axes_sorted"][k] = np.sort(state["axes"])[::-1]
     return out

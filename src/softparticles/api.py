@@ -74,8 +74,14 @@ def simulate(
     shape_tensors="closed_form",
     method="auto",
     stiff_below_G=None,
+    viscosity_ratio=0.0,
+    material="neo_hookean",
+    Jm=None,
 ):
-    """Integrate one elastic particle in a uniform flow and return its trajectory.
+    """Integrate one soft particle in a uniform flow and return its trajectory.
+
+    The particle is elastic (the seed paper's neo-Hookean solid, or Gent's finitely extensible
+    one) and may have a solid viscosity (Kelvin-Voigt: stress ``-p I + 2 kappa D + tau_e``).
 
     Parameters
     ----------
@@ -110,9 +116,11 @@ def simulate(
     dim : int
         3 for an ellipsoid, 2 for an elliptic cylinder in the x1-x2 plane.
     tau0 : array_like, optional
-        Initial extra stress (lab frame); ``I + G tau0`` must be positive definite. It is the
-        neo-Hookean stress of the initial shape relative to the (then different) stress-free
-        reference shape.
+        Initial elastic extra stress (lab frame) of the initial shape relative to the (then
+        different) stress-free reference shape: for the neo-Hookean material
+        ``tau0 = (B0 - I) / G`` with ``B0`` the left Cauchy-Green tensor, which must be
+        positive definite; for the Gent material ``tau0 = f (B0 - I) / G``, which needs
+        ``I1 - 3 = tr(B0) - 3`` below ``Jm``.
     h_max : float
         Largest step.
     max_steps : int
@@ -127,22 +135,50 @@ def simulate(
         the same rule as the batch engine.
     stiff_below_G : float, optional
         Threshold of ``"auto"``; by default ``softparticles.engine.STIFF_BELOW_G[dim]`` (0.01
-        in 2-D, 0.003 in 3-D: the measured break-even of RODAS4 and DOP853).
+        in 2-D, 0.003 in 3-D: the measured break-even of RODAS4 and DOP853). With a viscosity
+        ratio kappa it is compared with ``G (1 + 2 kappa / 3)`` (3-D) or ``G (1 + kappa)``
+        (2-D): the particle's viscosity slows the stiff stress relaxation
+        (``codes.stiffness_G``).
+    viscosity_ratio : float
+        kappa >= 0, the particle's (Kelvin-Voigt) viscosity over the fluid's; 0 (default) is
+        the seed paper's purely elastic particle, large values approach a rigid one (Jeffery
+        tumbling at any G). The polarization is ``Xi = tau_e + 2 (kappa - 1) D^p`` and
+        ``(I + 2 (kappa - 1) P) D^p = D0 - P tau_e`` replaces (3.19).
+    material : str
+        ``"neo_hookean"`` (default, the seed paper's particle) or ``"gent"``: Gent's finitely
+        extensible solid, ``tau_e = Jm / (Jm - (I1 - 3)) (B - I) / G``, which stiffens as
+        ``I1 - 3 = tr B - 3`` approaches ``Jm``.
+    Jm : float, optional
+        The Gent extensibility (> 0; ``inf`` is the neo-Hookean solid); required with
+        ``material="gent"`` and refused otherwise.
 
     Returns
     -------
     pandas.DataFrame
-        One row per output time; columns documented in the README ("Output columns").
-        ``attrs`` holds ``status``, ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
-        ``velocity_gradient``, ``method`` (the stepper used).
+        One row per output time; columns documented in the README ("Output columns"); the
+        ``tau_*`` columns are the elastic stress ``tau_e`` and the ``Xi_*`` columns
+        ``tau_e + 2 (kappa - 1) D^p``. ``attrs`` holds ``status`` (``codes.STATUS``: ``ok``,
+        ``max_steps``, ``step_underflow``, ``non_finite``, ``extensibility_limit``,
+        ``singular_polarization``), ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
+        ``velocity_gradient``, ``method`` (the stepper used), ``viscosity_ratio``,
+        ``material`` and ``Jm`` (None for the neo-Hookean material).
     """
-    from .codes import METHODS, STATUS_LABELS, STEPPER_LABELS, model_code, stiff_threshold
+    from .codes import (
+        METHODS,
+        STATUS_LABELS,
+        STEPPER_LABELS,
+        model_code,
+        stiff_threshold,
+        stiffness_G,
+    )
     from .kernels.drivers.trajectory import N_OBSERVABLES, integrate_trajectory
     from .kernels.model.params import pack_params
     from .kernels.ode.registry import stepper_codes
 
     dim = checks.dimension(dim)
     G = checks.positive_float(G, "G")
+    kappa = checks.viscosity_ratio(viscosity_ratio)
+    material_code, jm = checks.material(material, Jm)
     l0 = resolve_flow(flow, lam, velocity_gradient, dim)
     axes = checks.semi_axes(np.ones(dim) if axes is None else axes, dim)
     frame = _initial_frame(orientation, orientation_deg, dim)
@@ -165,7 +201,7 @@ def simulate(
     if stiff_below_G is not None:
         stiff_below_G = checks.nonnegative_float(stiff_below_G, "stiff_below_G")
     stiff_below_G = stiff_threshold(stiff_below_G, dim)
-    stepper = int(stepper_codes(method, G, stiff_below_G))
+    stepper = int(stepper_codes(method, stiffness_G(G, kappa, dim), stiff_below_G))
     method = STEPPER_LABELS[stepper]
     extra_row = False  # t_end appended to t_eval only to integrate that far, not reported
     if t_eval is None:
@@ -181,10 +217,7 @@ def simulate(
             t_out = np.append(t_out, t_end)
             extra_row = True
     if tau0 is not None:
-        tau0 = checks.symmetric_tensor(tau0, dim, "tau0")
-        finger = np.eye(dim) + G * tau0[:dim, :dim]
-        if np.min(np.linalg.eigvalsh(finger)) <= 0.0:
-            raise ValueError("tau0: I + G tau0 must be positive definite (a neo-Hookean stress)")
+        tau0 = _initial_stress_state(tau0, dim, G, jm)
 
     y0, mu0 = initial_state(dim, axes, frame, tau0)
     n_state = y0.size
@@ -196,17 +229,20 @@ def simulate(
     theta_out = np.full(m, np.nan)
     obs_out = np.full((m, N_OBSERVABLES), np.nan)
     stats = np.zeros(4, dtype=np.int64)
-    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors])
+    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors], material_code)
     status = integrate_trajectory(
-        model, stepper, pack_params(G, l0), y0, np.ascontiguousarray(frame), mu0, t_out, rtol,
-        atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out, obs_out, stats,
+        model, stepper, pack_params(G, l0, kappa, jm), y0, np.ascontiguousarray(frame), mu0,
+        t_out, rtol, atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out,
+        obs_out, stats,
     )
     rows = int(stats[3]) - (1 if extra_row and stats[3] == m else 0)
     df = trajectory_frame(dim, t_out[:rows], y_out[:rows], frame_out[:rows], mu_out[:rows],
-                          xi_out[:rows], theta_out[:rows], obs_out[:rows])
+                          xi_out[:rows], theta_out[:rows], obs_out[:rows],
+                          G_over_Jm=G / jm)
     df.attrs.update(
         status=STATUS_LABELS[status], n_steps=int(stats[0]), n_rejected=int(stats[1]),
         n_rhs=int(stats[2]), G=G, dim=dim, velocity_gradient=l0.tolist(), method=method,
+        viscosity_ratio=kappa, material=material, Jm=None if Jm is None else jm,
     )
     if status != 0:
         warnings.warn(
@@ -216,6 +252,29 @@ def simulate(
             stacklevel=2,
         )
     return df
+
+
+def _initial_stress_state(tau0, dim: int, G: float, Jm: float) -> np.ndarray:
+    """The state's ``tau = (B0 - I) / G`` (3x3) of a given initial elastic stress ``tau0``.
+
+    Neo-Hookean (``Jm = inf``): ``tau0`` itself. Gent: ``tau_e = f tau`` with
+    ``f = 1 / (1 - G tr(tau) / Jm)``, so ``f = 1 + G tr(tau_e) / Jm`` and ``tau = tau_e / f``;
+    ``f > 0`` is ``I1 - 3 < Jm``.
+    """
+    tau0 = checks.symmetric_tensor(tau0, dim, "tau0")
+    if math.isfinite(Jm):
+        f = 1.0 + G * float(np.trace(tau0)) / Jm
+        if not f > 0.0:
+            raise ValueError(f"tau0: beyond the Gent extensibility limit (I1 - 3 must stay "
+                             f"below Jm = {Jm:g})")
+        tau0 = tau0 / f
+    finger = np.eye(dim) + G * tau0[:dim, :dim]
+    if np.min(np.linalg.eigvalsh(finger)) <= 0.0:
+        raise ValueError("tau0: I + G tau0 must be positive definite (a neo-Hookean stress)"
+                         if not math.isfinite(Jm) else
+                         "tau0: the left Cauchy-Green tensor it implies is not positive "
+                         "definite")
+    return tau0
 
 
 def _initial_frame(orientation, orientation_deg, dim: int) -> np.ndarray:
@@ -247,12 +306,14 @@ def _initial_frame(orientation, orientation_deg, dim: int) -> np.ndarray:
     return checks.orientation(orientation, dim)
 
 
-def trajectory_frame(dim, t, y, frame, mu, xi, theta, obs):
+def trajectory_frame(dim, t, y, frame, mu, xi, theta, obs, G_over_Jm=0.0):
     """Assemble the output DataFrame from the kernel's per-row arrays.
 
     ``obs`` holds the kernels' observables per row (``kernels.analysis.sampler.OBSERVABLES``:
     omega1, omega2, mu_int, N1, N2, phi, psi); the rest is presentation: semi-axes, D, the
-    tensors as columns, and NaN for angles that an equal pair of axes leaves undefined.
+    tensors as columns, and NaN for angles that an equal pair of axes leaves undefined. The
+    ``tau`` columns are the elastic stress: the state's ``tau`` times the Gent factor
+    ``1 / (1 - (G / Jm) tr tau)`` when ``G_over_Jm`` is not 0.
     """
     from .kernels.analysis.sampler import OBSERVABLES
     from .kernels.analysis.tracking import DEGENERATE
@@ -287,6 +348,8 @@ def trajectory_frame(dim, t, y, frame, mu, xi, theta, obs):
     else:
         for k, (i, j) in enumerate(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))):
             tau[:, i, j] = tau[:, j, i] = y[:, 6 + k]
+    if G_over_Jm != 0.0:  # Gent: tau_e = f tau (kernels.model.materials.gent)
+        tau *= (1.0 / (1.0 - G_over_Jm * np.trace(tau, axis1=1, axis2=2)))[:, None, None]
     tau_body = np.einsum("nai,nab,nbj->nij", frame, tau, frame)
     lab = ("1", "2", "3")
     body = ("a", "b", "c")

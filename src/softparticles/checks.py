@@ -148,3 +148,57 @@ def symmetric_tensor(value, dim: int, name: str) -> np.ndarray:
     if dim == 2 and (np.any(arr[2, :] != 0.0) or np.any(arr[:, 2] != 0.0)):
         raise ValueError(f"{name}: a 2-D stress has no x3 components")
     return 0.5 * (arr + arr.T)
+
+
+def viscosity_ratio(value, name: str = "viscosity_ratio") -> float:
+    """The Kelvin-Voigt viscosity ratio kappa (particle / fluid): a finite number >= 0."""
+    if isinstance(value, bool):
+        raise ValueError(f"{name}: expected a number >= 0, got {value!r}")
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number >= 0, got {value!r}") from None
+    if math.isnan(out):
+        raise ValueError(f"{name}: must be a number >= 0, got NaN")
+    if math.isinf(out):
+        raise ValueError(f"{name}: must be finite (a rigid particle is the limit of a large "
+                         f"viscosity ratio, e.g. 1e6), got {out}")
+    if out < 0.0:
+        raise ValueError(f"{name}: must be >= 0 (particle viscosity / fluid viscosity), got {out}")
+    return out
+
+
+def material(value, Jm=None, name: str = "material") -> tuple[int, float]:
+    """The material's code and its extensibility: ``(codes.MATERIAL_*, Jm)``.
+
+    ``value`` is a label of ``codes.MATERIAL`` (``"neo_hookean"``, ``"gent"``). The Gent
+    material needs ``Jm`` > 0 (``inf``: the neo-Hookean limit); the neo-Hookean one takes none
+    (its ``Jm`` is returned as ``inf``).
+    """
+    from .codes import MATERIAL_GENT, MATERIAL_LABELS
+
+    if not isinstance(value, str) or value not in MATERIAL_LABELS:
+        raise ValueError(f"{name}: expected one of {', '.join(MATERIAL_LABELS)}, got {value!r}")
+    code = MATERIAL_LABELS.index(value)
+    if code != MATERIAL_GENT:
+        if Jm is not None:
+            raise ValueError(f"Jm: only material 'gent' has an extensibility Jm; {value!r} takes "
+                             f"none (got Jm = {Jm!r})")
+        return code, math.inf
+    if Jm is None:
+        raise ValueError("Jm: material 'gent' needs its extensibility Jm (the limit of I1 - 3), "
+                         "a number > 0 or inf")
+    return code, extensibility(Jm)
+
+
+def extensibility(value, name: str = "Jm") -> float:
+    """The Gent extensibility Jm: a number > 0, ``inf`` allowed (the neo-Hookean limit)."""
+    if isinstance(value, bool):
+        raise ValueError(f"{name}: expected a number > 0, got {value!r}")
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number > 0, got {value!r}") from None
+    if math.isnan(out) or not out > 0.0:
+        raise ValueError(f"{name}: must be > 0 (the limit of I1 - 3; inf for no limit), got {out}")
+    return out

@@ -28,6 +28,7 @@ import sys
 from pathlib import Path
 
 from . import __version__
+from .codes import MATERIAL_LABELS  # plain Python: no numpy at import
 
 #: ``--method`` of ``simulate``: the steppers of :func:`softparticles.simulate`
 #: (``softparticles.engine.METHODS``, spelled out so that ``--help`` imports no numpy).
@@ -36,16 +37,19 @@ SIMULATE_METHODS = ("auto", "dop853", "dopri5", "rodas4")
 INTERRUPTED = 130
 
 _SIMULATE_DESCRIPTION = """\
-Integrate one elastic particle, initially stress-free unless --tau0 is given, in a uniform
-flow at unit rate, and write its trajectory (one row per output time; columns as in
-softparticles.simulate). Times are in units of 1/rate; angles on the command line are in
-degrees. Exit status 1 if the integration stopped before --t-end (the status is printed)."""
+Integrate one soft particle (elastic, neo-Hookean or Gent, with an optional solid viscosity),
+initially stress-free unless --tau0 is given, in a uniform flow at unit rate, and write its
+trajectory (one row per output time; columns as in softparticles.simulate). Times are in
+units of 1/rate; angles on the command line are in degrees. Exit status 1 if the integration
+stopped before --t-end (the status is printed)."""
 
 _SIMULATE_EXAMPLES = """\
 examples:
   softparticles simulate --G 0.3 --dim 2 --t-end 20 --out traj.parquet
   softparticles simulate --G 0.1 --axes 2,1,0.5 --orientation 30,10,0 --flow planar_extension
-  softparticles simulate --G 0.002 --method rodas4 --t-end 100 --out slow.csv"""
+  softparticles simulate --G 0.002 --method rodas4 --t-end 100 --out slow.csv
+  softparticles simulate --G 1 --viscosity-ratio 3 --axes 2,1,1 --out viscous.csv
+  softparticles simulate --G 2 --flow uniaxial_extension --material gent --Jm 10"""
 
 _RUN_DESCRIPTION = """\
 Run a parameter study (a TOML study file, format in softparticles.study.spec) into a Parquet
@@ -169,6 +173,15 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--max-steps", type=int, default=2_000_000,
                      help="budget of attempted steps; beyond it the integration stops with "
                      "status max_steps")
+    sim.add_argument("--viscosity-ratio", type=float, default=0.0, metavar="KAPPA",
+                     help="the particle's (Kelvin-Voigt) viscosity over the fluid's, >= 0: 0 is "
+                     "the seed paper's elastic particle, large values approach a rigid one")
+    sim.add_argument("--material", default="neo_hookean", choices=MATERIAL_LABELS,
+                     help="neo_hookean (the seed paper's solid) or gent (finitely extensible: "
+                     "the stress diverges as I1 - 3 approaches --Jm)")
+    sim.add_argument("--Jm", type=float, default=None, metavar="JM",
+                     help="extensibility of --material gent, > 0 (inf: neo-Hookean); required "
+                     "by gent, refused otherwise")
     sim.add_argument("--shape-tensors", default="closed_form",
                      choices=("closed_form", "quadrature"),
                      help="closed_form (Carlson integrals) or quadrature (eq. 3.17 on the "
@@ -281,6 +294,7 @@ def _simulate(args, parser) -> int:
                 atol=args.atol, dim=args.dim, tau0=matrices.get("--tau0"), h_max=args.h_max,
                 max_steps=args.max_steps, shape_tensors=args.shape_tensors,
                 method=args.method, stiff_below_G=args.stiff_below_G,
+                viscosity_ratio=args.viscosity_ratio, material=args.material, Jm=args.Jm,
             )
     except ValueError as exc:
         parser.error(_cli_message(str(exc)))
@@ -322,7 +336,7 @@ def _check_output_file(path: Path, flag: str, parser, suffixes=None) -> None:
 
 
 #: API argument names whose command-line flag is not ``--`` + the name with dashes.
-_FLAGS = {"G": "--G", "orientation_deg": "--orientation"}
+_FLAGS = {"G": "--G", "orientation_deg": "--orientation", "Jm": "--Jm"}
 
 
 def _cli_message(message: str) -> str:

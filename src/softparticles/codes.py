@@ -22,6 +22,11 @@ STATUS = (
     ("max_steps", "the step budget (max_steps) ran out"),
     ("step_underflow", "the step size fell below the rounding of t"),
     ("non_finite", "the state became NaN or infinite"),
+    ("extensibility_limit",
+     "the particle reached the extensibility limit of its material, I1 - 3 = Jm (Gent), where "
+     "its elastic stress diverges"),
+    ("singular_polarization",
+     "the polarization system (3.19) became singular: a degenerate, needle- or disc-like shape"),
 )
 REGIME = (
     ("steady", "a fixed shape and orientation (the material tank-treads)"),
@@ -42,6 +47,8 @@ SHAPE_TENSORS = (
 )
 MATERIAL = (
     ("neo_hookean", "incompressible neo-Hookean solid, the seed paper's particle"),
+    ("gent", "Gent's finitely extensible solid: the neo-Hookean stress stiffened by "
+             "Jm / (Jm - (I1 - 3))"),
 )
 PROTOCOL = (
     ("steady", "a constant velocity gradient from t = 0"),
@@ -60,6 +67,17 @@ STIFF_BELOW_G = {2: 0.01, 3: 0.003}
 def stiff_threshold(value, dim: int) -> float:
     """``stiff_below_G`` as given, or the dimension's default when None."""
     return STIFF_BELOW_G[dim] if value is None else float(value)
+
+
+def stiffness_G(G, viscosity_ratio, dim: int):
+    """The G that ``method = "auto"`` compares with ``stiff_below_G`` (numbers or arrays).
+
+    The stress relaxation that makes small G stiff has the rate ``2 / (G (3 + 2 kappa))`` (3-D)
+    or ``1 / (G (1 + kappa))`` (2-D) about the stress-free sphere (circle), P = K/5 (K/4) in
+    (3.19): the particle's viscosity kappa slows it, as G times ``1 + 2 kappa / 3``
+    (``1 + kappa``) would. At kappa = 0 this is G itself, exactly.
+    """
+    return G * (1.0 + viscosity_ratio * (2.0 / 3.0 if dim == 3 else 1.0))
 
 
 def _define(kind: str, table: tuple) -> None:

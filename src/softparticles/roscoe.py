@@ -1,11 +1,13 @@
-"""Roscoe's (1967) steady state of a viscoelastic sphere in simple shear, solid viscosity zero.
+"""Roscoe's (1967) steady state of a viscoelastic (Kelvin-Voigt) sphere in simple shear.
 
 R. Roscoe, "On the rheology of a suspension of viscoelastic spheres in a viscous liquid",
 J. Fluid Mech. 28 (1967) 273-293. Roscoe found, by a route independent of the polarization
 method of Gao, Hu & Ponte Castañeda (2011), that an initially spherical viscoelastic particle in
-simple shear can settle into a fixed ellipsoid through which its material tank-treads. The
-circles of GHP11 figure 7 are his solution with the solid viscosity ``eta_1`` set to zero, i.e.
-a neo-Hookean particle as in :mod:`softparticles.steady`. The equations used here (Roscoe's
+simple shear can settle into a fixed ellipsoid through which its material tank-treads. His
+particle is a neo-Hookean solid of modulus ``mu1`` with a solid viscosity ``eta1`` (the stress
+``-p I + 2 eta1 D + mu1 (B - I)``), the Kelvin-Voigt particle of
+:func:`softparticles.steady.steady_state` with the viscosity ratio ``kappa = eta1 / eta0``. The
+circles of GHP11 figure 7 are his solution with ``eta1 = 0``. The equations used here (Roscoe's
 numbering) were read from the transcription in the public repository
 fabrylab/shear_flow_deformation_cytometer (``includes/RoscoeCoreInclude.py`` and
 ``includes/form_factors.py``); the code is written afresh.
@@ -21,7 +23,7 @@ Roscoe's notation
 * (39), (40) ``I, J = (2/5) (g''_1 +- g''_2) / (g''_2 g''_3 + g''_3 g''_1 + g''_1 g''_2)``;
   (43) ``K = (alpha1^2 + alpha2^2) / (5 g'_3 alpha1^2 alpha2^2)``.
 * (62) ``sigma = 5 eta0 / (2 mu1)``, ``tau = (3 eta0 + 2 eta1) / (2 mu1)`` with ``eta0`` the
-  liquid's viscosity, ``mu1`` the particle's shear modulus, ``eta1`` its viscosity (here 0).
+  liquid's viscosity, ``mu1`` the particle's shear modulus, ``eta1`` its viscosity.
 * (78) ``(alpha1^2 + alpha2^2 - 2 / (alpha1^2 alpha2^2)) / (alpha1^2 - alpha2^2) = J / I``: the
   shape, a one-parameter family whatever the material.
 * (80) ``cos 2 theta = r (1 + s B^2) / (1 + s C^2)`` with ``r = (alpha1^2 - alpha2^2) /
@@ -36,20 +38,32 @@ Mapping to the model's G
 ------------------------
 GHP11 (2.13): ``G = mu_f * rate / eta_s`` with the fluid viscosity ``mu_f = eta0``, the shear
 rate ``rate = kappa`` and the neo-Hookean modulus ``eta_s = mu1``. Hence
-``sigma kappa = 5 G / 2`` and (79) reads ``G = (alpha1^2 - alpha2^2) / (5 I sin 2 theta)``;
-with ``eta1 = 0``, ``(tau - sigma) / sigma = -2/5`` and ``s = -2 / (5 K)``, so theta depends on
-the shape alone. Stresses are made dimensionless by ``eta0 kappa``: ``tau_ii = (alpha_i^2 - 1)
-/ G``. The aspect ratios are ``omega1 = alpha2 / alpha1``, ``omega2 = alpha3 / alpha1``.
+``sigma kappa = 5 G / 2`` and (79) reads ``G = (alpha1^2 - alpha2^2) / (5 I sin 2 theta)``.
+With the viscosity ratio ``eta1 / eta0`` (called ``viscosity_ratio`` here, kappa elsewhere in
+the package; not Roscoe's shear rate), ``(tau - sigma) / sigma = 2 (eta1 / eta0 - 1) / 5`` and
+``s = 2 (eta1 / eta0 - 1) / (5 K)``, so theta depends on the shape and the viscosity ratio
+alone. Stresses are made dimensionless by ``eta0 kappa``: ``tau_ii = (alpha_i^2 - 1) / G``.
+The aspect ratios are ``omega1 = alpha2 / alpha1``, ``omega2 = alpha3 / alpha1``.
 
 Roscoe's steady state is parameterised by ``alpha1``; :func:`roscoe_steady_state` inverts
 ``G(alpha1)`` by bracketing root-finding.
+
+Where the branch ends
+---------------------
+For a viscosity ratio above about 2.2, (80) gives ``cos 2 theta = 1`` at a finite
+``alpha1_max`` (:func:`roscoe_branch_end`) and exceeds 1 beyond it: the particle there lies
+along the flow, ``sin 2 theta -> 0`` and (79) sends G to infinity. The deformation then stays
+below ``alpha1_max`` at every G, and the steady states of large G crowd against it; beyond it
+Roscoe's equations have no steady state.
 
 Rheology
 --------
 Roscoe's own viscosity formulas are not part of the transcription, so the rheology returned is
 GHP11 (4.18) evaluated on Roscoe's state: in the particle's axes the tank-treading material has
-``D_12 = nu C`` and ``W_12 = nu B`` (all other components of ``D^p`` zero), ``Xi = tau - 2 D^p``
-is rotated back by theta, and ``mu' = Xi_12 / (2 D0_12)``, ``N1``, ``N2`` as in (5.6), (5.7).
+``D_12 = nu C`` and ``W_12 = nu B`` (all other components of ``D^p`` zero),
+``Xi = tau + 2 (eta1 / eta0 - 1) D^p`` (the particle's stress, elastic and viscous, against the
+fluid's ``2 D^p``) is rotated back by theta, and ``mu' = Xi_12 / (2 D0_12)``, ``N1``, ``N2`` as
+in (5.6), (5.7).
 
 Conditioning
 ------------
@@ -81,8 +95,8 @@ from scipy.optimize import brentq
 
 from . import checks
 
-__all__ = ["RoscoeState", "roscoe_curve", "roscoe_from_alpha1", "roscoe_integrals",
-           "roscoe_steady_state"]
+__all__ = ["RoscoeState", "roscoe_branch_end", "roscoe_curve", "roscoe_from_alpha1",
+           "roscoe_integrals", "roscoe_steady_state"]
 
 _H = 0.2
 _U = np.arange(-225, 226) * _H  # u = log(l) in [-45, 45]
@@ -94,7 +108,7 @@ ALPHA1_MAX = 1e3
 
 @dataclasses.dataclass(frozen=True)
 class RoscoeState:
-    """Roscoe's steady state (zero solid viscosity), in the model's dimensionless terms.
+    """Roscoe's steady state, in the model's dimensionless terms.
 
     Attributes
     ----------
@@ -116,6 +130,8 @@ class RoscoeState:
         Rheology from GHP11 (4.18) on this state (see the module docstring).
     I, J, K : float
         Roscoe's shape factors (39), (40), (43).
+    viscosity_ratio : float
+        ``eta1 / eta0``, the solid's viscosity over the liquid's.
     """
 
     G: float
@@ -138,6 +154,7 @@ class RoscoeState:
     I: float  # noqa: E741 (Roscoe's symbol)
     J: float
     K: float
+    viscosity_ratio: float = 0.0
 
     def as_dict(self) -> dict:
         """All fields as a dict."""
@@ -204,22 +221,8 @@ def _alpha2_of(alpha1: float) -> float:
                   xtol=1e-16, rtol=1e-15, maxiter=200)
 
 
-def roscoe_from_alpha1(alpha1: float) -> RoscoeState:
-    """Roscoe's steady state for a given long semi-axis ``alpha1 > 1`` (zero solid viscosity).
-
-    Parameters
-    ----------
-    alpha1 : float
-        Long in-plane semi-axis of the deformed unit sphere, > 1.
-
-    Returns
-    -------
-    RoscoeState
-        With ``G`` from (79).
-    """
-    alpha1 = checks.finite_float(alpha1, "alpha1")
-    if not alpha1 > 1.0:
-        raise ValueError(f"alpha1: must be > 1 (the long axis of a deformed sphere), got {alpha1}")
+def _cos_2theta(alpha1: float, viscosity_ratio: float):
+    """(80): ``cos 2 theta`` at ``alpha1``, with the shape and its factors."""
     alpha2 = _alpha2_of(alpha1)
     alpha3 = 1.0 / (alpha1 * alpha2)
     i_factor, j_factor, k_factor = _shape_factors(alpha1, alpha2, alpha3)
@@ -227,10 +230,89 @@ def roscoe_from_alpha1(alpha1: float) -> RoscoeState:
     r = m / p
     big_b = p / (2.0 * alpha1 * alpha2)
     big_c = m / (2.0 * alpha1 * alpha2)
-    s = -2.0 / (5.0 * k_factor)  # (tau - sigma) / (K sigma) with eta1 = 0, from (62)
-    cos2t = r * (1.0 + s * big_b**2) / (1.0 + s * big_c**2)  # (80)
-    if not -1.0 <= cos2t <= 1.0:
-        raise RuntimeError(f"roscoe: (80) gives |cos 2 theta| > 1 for alpha1 = {alpha1:g}")
+    s = 2.0 * (viscosity_ratio - 1.0) / (5.0 * k_factor)  # (tau - sigma) / (K sigma), (62)
+    cos2t = r * (1.0 + s * big_b**2) / (1.0 + s * big_c**2)
+    return cos2t, (alpha2, alpha3, i_factor, j_factor, k_factor, m, r, big_b, big_c)
+
+
+def _checked_ratio(viscosity_ratio) -> float:
+    return checks.viscosity_ratio(viscosity_ratio)
+
+
+#: Step in ``log(alpha1 - 1)`` of the scan for the end of the branch.
+_END_SCAN_STEP = 0.25
+
+
+@functools.lru_cache(maxsize=256)
+def _branch_end(viscosity_ratio: float) -> float:
+    """``alpha1`` where (80) first reaches ``cos 2 theta = 1``, or ``inf`` below ALPHA1_MAX.
+
+    Only a viscosity ratio above 1 can end the branch: with ``s <= 0`` in (80),
+    ``cos 2 theta < r < 1``. Above 1, ``cos 2 theta - 1`` is scanned on a grid in
+    ``log(alpha1 - 1)``; the first clear crossing (above rounding; for ratios below about 2.05
+    ``cos 2 theta`` tends to 1 from below as the particle grows slender, and rounding alone
+    can reach 1) is refined by Brent's method. Beyond a crossing it stays above 1.
+    """
+    if viscosity_ratio <= 1.0:
+        return math.inf
+
+    def excess(log_e):
+        return _cos_2theta(1.0 + math.exp(log_e), viscosity_ratio)[0] - 1.0
+
+    lo = math.log(1e-8)
+    e_lo = excess(lo)
+    if e_lo >= 0.0:
+        return 1.0
+    top = math.log(ALPHA1_MAX - 1.0)
+    while lo < top:
+        hi = min(lo + _END_SCAN_STEP, top)
+        e_hi = excess(hi)
+        if e_hi > 64.0 * np.finfo(float).eps:
+            return 1.0 + math.exp(brentq(excess, lo, hi, xtol=1e-15, rtol=1e-15, maxiter=200))
+        lo = hi
+    return math.inf
+
+
+def roscoe_branch_end(viscosity_ratio: float) -> float:
+    """The largest ``alpha1`` of Roscoe's steady states at a viscosity ratio (``inf`` if none).
+
+    Where (80) reaches ``cos 2 theta = 1`` (the particle along the flow, G infinite): beyond it
+    there is no steady state. ``inf`` when that does not happen below :data:`ALPHA1_MAX`
+    (viscosity ratios below about 2.2).
+    """
+    return _branch_end(_checked_ratio(viscosity_ratio))
+
+
+def roscoe_from_alpha1(alpha1: float, viscosity_ratio: float = 0.0) -> RoscoeState:
+    """Roscoe's steady state for a given long semi-axis ``alpha1 > 1``.
+
+    Parameters
+    ----------
+    alpha1 : float
+        Long in-plane semi-axis of the deformed unit sphere, > 1.
+    viscosity_ratio : float
+        ``eta1 / eta0`` >= 0, the solid's viscosity over the liquid's (0: elastic).
+
+    Returns
+    -------
+    RoscoeState
+        With ``G`` from (79).
+
+    Raises
+    ------
+    RuntimeError
+        Beyond the end of the branch (:func:`roscoe_branch_end`), where (80) has no solution.
+    """
+    alpha1 = checks.finite_float(alpha1, "alpha1")
+    if not alpha1 > 1.0:
+        raise ValueError(f"alpha1: must be > 1 (the long axis of a deformed sphere), got {alpha1}")
+    kappa = _checked_ratio(viscosity_ratio)
+    cos2t, (alpha2, alpha3, i_factor, j_factor, k_factor, m, r, big_b, big_c) = _cos_2theta(
+        alpha1, kappa)
+    if not -1.0 <= cos2t < 1.0:  # cos 2 theta = 1: the end of the branch, G infinite
+        raise RuntimeError(f"roscoe: (80) gives cos 2 theta >= 1 for alpha1 = {alpha1:g} "
+                           f"(at or beyond the end of the steady branch at viscosity ratio "
+                           f"{kappa:g})")
     theta = 0.5 * math.acos(cos2t)
     sin2t = math.sin(2.0 * theta)
     G = m / (5.0 * i_factor * sin2t)  # (79) with sigma kappa = 5 G / 2
@@ -238,7 +320,7 @@ def roscoe_from_alpha1(alpha1: float) -> RoscoeState:
     d12, w12 = nu * big_c, nu * big_b
     tau = (np.array([alpha1, alpha2, alpha3]) ** 2 - 1.0) / G
     xi = np.diag(tau)
-    xi[0, 1] = xi[1, 0] = -2.0 * d12
+    xi[0, 1] = xi[1, 0] = 2.0 * (kappa - 1.0) * d12  # Xi = tau + 2 (kappa - 1) D^p
     q = np.array([[math.cos(theta), -math.sin(theta), 0.0],
                   [math.sin(theta), math.cos(theta), 0.0], [0.0, 0.0, 1.0]])
     xi_lab = q @ xi @ q.T
@@ -248,35 +330,38 @@ def roscoe_from_alpha1(alpha1: float) -> RoscoeState:
         tau_aa=float(tau[0]), tau_bb=float(tau[1]), tau_cc=float(tau[2]), nu=nu, D12=d12,
         W12=w12, mu_int=float(xi_lab[0, 1]),  # D0_12 = 1/2 in unit shear
         N1=float(xi_lab[0, 0] - xi_lab[1, 1]), N2=float(xi_lab[1, 1] - xi_lab[2, 2]),
-        I=i_factor, J=j_factor, K=k_factor,
+        I=i_factor, J=j_factor, K=k_factor, viscosity_ratio=kappa,
     )
 
 
-def _G_of(alpha1: float) -> float:
-    return roscoe_from_alpha1(alpha1).G
-
-
-def roscoe_steady_state(G: float) -> RoscoeState:
-    """Roscoe's steady state (zero solid viscosity) at a given G, in simple shear.
+def roscoe_steady_state(G: float, viscosity_ratio: float = 0.0) -> RoscoeState:
+    """Roscoe's steady state at a given G and viscosity ratio, in simple shear.
 
     Inverts ``G(alpha1)`` of (78)-(80) by Brent's method on ``log(alpha1 - 1)``, after
-    bracketing from the small-deformation estimate ``alpha1 ~ 1 + 1.25 G``.
+    bracketing from the small-deformation estimate ``alpha1 ~ 1 + 1.25 G``; where the branch
+    ends at a finite ``alpha1`` (:func:`roscoe_branch_end`), G grows without bound towards it,
+    and the bracket is kept below it.
 
     Parameters
     ----------
     G : float
         ``mu_f rate / eta_s`` (2.13), > 0.
+    viscosity_ratio : float
+        ``eta1 / eta0`` >= 0, the solid's viscosity over the liquid's (the package's kappa).
 
     Returns
     -------
     RoscoeState
     """
     G = checks.positive_float(G, "G")
+    kappa = _checked_ratio(viscosity_ratio)
+    end = _branch_end(kappa)
+    log_end = math.log(end - 1.0) if math.isfinite(end) else math.log(ALPHA1_MAX - 1.0)
 
     def f(log_e):
-        return _G_of(1.0 + math.exp(log_e)) - G
+        return roscoe_from_alpha1(1.0 + math.exp(log_e), kappa).G - G
 
-    lo = math.log(min(1.25 * G, 0.5))
+    lo = min(math.log(min(1.25 * G, 0.5)), log_end - 1.0)
     f_lo = f(lo)
     while f_lo > 0.0:
         lo -= 1.0
@@ -284,18 +369,34 @@ def roscoe_steady_state(G: float) -> RoscoeState:
             raise RuntimeError(f"roscoe: G = {G:g} is below the reach of the solution")
         f_lo = f(lo)
     if f_lo == 0.0:
-        return roscoe_from_alpha1(1.0 + math.exp(lo))
+        return roscoe_from_alpha1(1.0 + math.exp(lo), kappa)
     hi = lo
-    while f(hi) < 0.0:
-        lo = hi
-        hi += 0.5
-        if hi > math.log(ALPHA1_MAX - 1.0):
+    while True:
+        step = 0.5
+        nxt = hi + step
+        if nxt >= log_end:
+            # Approach the end of the branch (G -> inf there) in ever smaller steps.
+            nxt = hi + 0.5 * (log_end - hi)
+            if log_end - nxt < 1e-14 * max(1.0, abs(log_end)):
+                raise RuntimeError(f"roscoe: no steady state found for G = {G:g} at viscosity "
+                                   f"ratio {kappa:g} (the branch ends at alpha1 = {end:.6g})")
+        try:
+            f_hi = f(nxt)
+        except RuntimeError:  # rounding put (80) just past the end
+            log_end = nxt
+            continue
+        if f_hi >= 0.0:
+            hi = nxt
+            break
+        lo = hi = nxt
+        if not math.isfinite(end) and hi > math.log(ALPHA1_MAX - 1.0):
             raise RuntimeError(f"roscoe: no steady state found for G = {G:g}")
     log_e = brentq(f, lo, hi, xtol=1e-15, rtol=1e-15, maxiter=200)
-    return roscoe_from_alpha1(1.0 + math.exp(log_e))
+    return roscoe_from_alpha1(1.0 + math.exp(log_e), kappa)
 
 
-def roscoe_curve(G_values) -> pd.DataFrame:
+def roscoe_curve(G_values, viscosity_ratio: float = 0.0) -> pd.DataFrame:
     """Roscoe's steady states for several G, one row each (columns: :class:`RoscoeState`)."""
     values = np.asarray(G_values, dtype=float).reshape(-1)
-    return pd.DataFrame([roscoe_steady_state(float(g)).as_dict() for g in values])
+    kappa = _checked_ratio(viscosity_ratio)
+    return pd.DataFrame([roscoe_steady_state(float(g), kappa).as_dict() for g in values])

@@ -18,7 +18,16 @@ stress-free sphere (circle) of unit volume the steady state follows from
 
 with ``D^p`` and ``W^p`` from (3.19), (3.20): ``D^p = (I - 2P)^-1 (D0 - P tau)``,
 ``W^p = W0 - R (tau - 2 D^p)``, P and R the shape tensors (3.17) of the ellipsoid in its
-principal axes (:func:`softparticles.shape_tensors`). The unknowns are ``log omega1``,
+principal axes (:func:`softparticles.shape_tensors`).
+
+Viscous and finitely extensible particles (``../shared/notes/extensions.md``): the kinematic
+conditions (4.5)-(4.7) and the state (4.9)/(4.10) are the same, since the state's
+``tau = (B - I) / G`` still evolves by (4.4); only the polarization changes. A Kelvin-Voigt
+particle of viscosity ratio kappa has ``Xi = tau_e + 2 (kappa - 1) D^p``, so
+``(I + 2 (kappa - 1) P) D^p = D0 - P tau_e`` and ``W^p = W0 - R Xi``; the elastic stress
+``tau_e`` is the material's (``tau`` itself for the neo-Hookean solid, ``f tau`` with
+``f = Jm / (Jm - (I1 - 3))`` for Gent's). In extension, where ``D^p = 0`` at a steady state,
+this is ``P tau_e = D0``, which does not involve kappa. The unknowns are ``log omega1``,
 ``log omega2`` and the in-plane angle ``theta`` of axis a from x1 (towards x2); the spin
 condition is used in the regular form ``(1 - omega1^2) W_12 - (1 + omega1^2) D_12 = 0``, so the
 nearly round particles of small G are no special case. The Jacobian is by central differences;
@@ -29,8 +38,8 @@ simple shear, the ``"mixed"`` flows, planar, uniaxial and biaxial extension, and
 flow). By symmetry the steady particle then has axis c along x3 and a, b in the x1-x2 plane,
 which is what the unknowns assume. Other 3-D flows raise ``NotImplementedError``.
 
-Lab-frame rheology from (4.18), (5.6), (5.7): ``Xi = tau - 2 D^p`` rotated back by theta,
-``mu' = Xi_12 / (2 D0_12)``, ``N1 = Xi_11 - Xi_22``, ``N2 = Xi_22 - Xi_33``.
+Lab-frame rheology from (4.18), (5.6), (5.7): ``Xi = tau_e + 2 (kappa - 1) D^p`` rotated back
+by theta, ``mu' = Xi_12 / (2 D0_12)``, ``N1 = Xi_11 - Xi_22``, ``N2 = Xi_22 - Xi_33``.
 :func:`neutral_G` finds the G at which ``mu'`` changes sign.
 
 Accuracy: the solutions are correct to ~1e-13 for moderate G (checked against the closed forms
@@ -45,6 +54,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -83,6 +93,36 @@ SCALAR_FIELDS = (
 )
 
 
+class Particle(NamedTuple):
+    """The particle's constitution: viscosity ratio and material (checked by :func:`_particle`)."""
+
+    viscosity_ratio: float
+    material: int  # codes.MATERIAL_*
+    Jm: float  # inf unless Gent
+
+    @property
+    def contrast(self) -> float:
+        """``2 (kappa - 1)``: the factor of ``D^p`` in ``Xi`` and of P in (3.19)."""
+        return 2.0 * (self.viscosity_ratio - 1.0)
+
+    @property
+    def label(self) -> str:
+        from .codes import MATERIAL_LABELS
+
+        return MATERIAL_LABELS[self.material]
+
+
+def _particle(viscosity_ratio=0.0, material="neo_hookean", Jm=None) -> Particle:
+    """The checked :class:`Particle` of the public arguments (errors name the argument)."""
+    kappa = checks.viscosity_ratio(viscosity_ratio)
+    code, jm = checks.material(material, Jm)
+    return Particle(kappa, code, jm)
+
+
+#: The seed paper's particle: purely elastic, neo-Hookean.
+SEED_PARTICLE = Particle(0.0, 0, math.inf)
+
+
 class ContinuationError(RuntimeError):
     """Continuation in G found no steady state beyond ``G_reached`` (the last G solved)."""
 
@@ -115,9 +155,10 @@ class SteadyState:
     D : float
         Deformation number ``(a - b) / (a + b)`` (5.5).
     tau_aa, tau_bb, tau_cc : float
-        Principal stresses (4.9) / (4.10); the shear stresses vanish (4.7).
+        Principal elastic stresses: (4.9) / (4.10) for the neo-Hookean material, times the Gent
+        factor ``Jm / (Jm - (I1 - 3))``; the shear stresses vanish (4.7).
     tau_11, tau_22, tau_33, tau_12 : float
-        The particle stress in lab axes (figure 3(b)).
+        The particle's elastic stress in lab axes (figure 3(b)).
     D12, W12 : float
         Particle strain rate and vorticity off-diagonals in the principal axes ((5.3) in 2-D).
     nu : float
@@ -137,9 +178,15 @@ class SteadyState:
     strain_rate, vorticity : numpy.ndarray
         ``D^p`` and ``W^p`` in the principal axes (3x3; zero third row/column in 2-D).
     xi : numpy.ndarray
-        ``Xi = tau - 2 D^p`` in lab axes (3x3).
+        ``Xi = tau_e + 2 (kappa - 1) D^p`` in lab axes (3x3).
     velocity_gradient : numpy.ndarray
         The far-field ``L0`` (3x3, lab axes).
+    viscosity_ratio : float
+        The particle's viscosity ratio kappa.
+    material : str
+        ``"neo_hookean"`` or ``"gent"``.
+    Jm : float
+        The Gent extensibility (``inf`` for the neo-Hookean material).
     """
 
     G: float
@@ -171,6 +218,9 @@ class SteadyState:
     vorticity: np.ndarray = dataclasses.field(repr=False)
     xi: np.ndarray = dataclasses.field(repr=False)
     velocity_gradient: np.ndarray = dataclasses.field(repr=False)
+    viscosity_ratio: float = 0.0
+    material: str = "neo_hookean"
+    Jm: float = math.inf
 
     def as_dict(self) -> dict:
         """The scalar fields as a dict (the columns of :func:`steady_state_curve`)."""
@@ -203,7 +253,7 @@ def _log_axes(x: np.ndarray, dim: int) -> np.ndarray:
     return np.array([log_a, log_a + x[0], log_a + x[1]])
 
 
-def _fields(x: np.ndarray, G: float, l0: np.ndarray, dim: int):
+def _fields(x: np.ndarray, G: float, l0: np.ndarray, dim: int, particle: Particle):
     """Principal-frame fields of the candidate steady state ``x``.
 
     Returns the semi-axes, the frame Q (columns = axes' directions), the elastic stress of
@@ -217,35 +267,41 @@ def _fields(x: np.ndarray, G: float, l0: np.ndarray, dim: int):
     d0 = 0.5 * (lp + lp.T)
     w0 = 0.5 * (lp - lp.T)
     tau = np.diag(np.expm1(2.0 * log_axes) / G)  # (4.9), (4.10): G tau_ii = a_i^2 - 1
-    tau_e = _elastic_stress(G, l0, tau, dim)
+    tau_e = _elastic_stress(G, l0, tau, dim, particle)
     big_p, big_r = shape_tensors(axes)
     n = dim * dim
-    lhs = np.eye(n) - 2.0 * big_p.reshape(n, n)
+    contrast = particle.contrast  # 2 (kappa - 1), exactly -2 at kappa = 0
+    lhs = np.eye(n) + contrast * big_p.reshape(n, n)
     rhs = d0 - np.einsum("ijkl,kl->ij", big_p, tau_e)
     d = np.linalg.solve(lhs, rhs.reshape(n)).reshape(dim, dim)
     d = 0.5 * (d + d.T)
-    xi = tau_e - 2.0 * d
+    xi = tau_e + contrast * d
     w = w0 - np.einsum("ijkl,kl->ij", big_r, xi)
     return axes, q, tau_e, d0, d, w
 
 
-def _elastic_stress(G, l0, tau, dim, material=0):
-    """The material's elastic stress of the state's ``tau = (B - I)/G`` (``kernels.model``)."""
+def _elastic_stress(G, l0, tau, dim, particle: Particle):
+    """The material's elastic stress of the state's ``tau = (B - I)/G`` (``kernels.model``).
+
+    NaN at and beyond the Gent extensibility limit, so that Newton's line search backs off.
+    """
     from .kernels.model.materials import MATERIALS
     from .kernels.model.params import pack_params
 
     full = np.zeros((3, 3))
     full[:dim, :dim] = tau
     out = np.empty((3, 3))
-    MATERIALS[material].stress_3d(pack_params(G, l0), full, out)
+    MATERIALS[particle.material].stress_3d(
+        pack_params(G, l0, particle.viscosity_ratio, particle.Jm), full, out)
     return out[:dim, :dim]
 
 
-def _residual(x: np.ndarray, G: float, l0: np.ndarray, dim: int) -> np.ndarray:
+def _residual(x: np.ndarray, G: float, l0: np.ndarray, dim: int,
+              particle: Particle) -> np.ndarray:
     """(4.5) and the regular form of (4.6) at ``x`` (inf beyond :data:`LOG_OMEGA_MAX`)."""
     if np.any(np.abs(x[:-1]) > LOG_OMEGA_MAX):
         return np.full(dim, np.inf)
-    axes, _, _, _, d, w = _fields(x, G, l0, dim)
+    axes, _, _, _, d, w = _fields(x, G, l0, dim, particle)
     w1 = (axes[1] / axes[0]) ** 2
     spin = (1.0 - w1) * w[0, 1] - (1.0 + w1) * d[0, 1]
     if dim == 2:
@@ -253,28 +309,30 @@ def _residual(x: np.ndarray, G: float, l0: np.ndarray, dim: int) -> np.ndarray:
     return np.array([d[0, 0], d[1, 1], spin])
 
 
-def _jacobian(x: np.ndarray, G: float, l0: np.ndarray, dim: int) -> np.ndarray:
+def _jacobian(x: np.ndarray, G: float, l0: np.ndarray, dim: int,
+              particle: Particle) -> np.ndarray:
     n = x.size
     jac = np.empty((n, n))
     for k in range(n):
         step = np.zeros(n)
         step[k] = FD_STEP
-        jac[:, k] = (_residual(x + step, G, l0, dim) - _residual(x - step, G, l0, dim)) / (
+        jac[:, k] = (_residual(x + step, G, l0, dim, particle)
+                     - _residual(x - step, G, l0, dim, particle)) / (
             2.0 * FD_STEP
         )
     return jac
 
 
-def _newton(x0, G, l0, dim, tol, max_iter):
+def _newton(x0, G, l0, dim, particle, tol, max_iter):
     """Damped Newton iteration; returns ``(x, iterations, residual)`` or raises RuntimeError."""
     x = np.array(x0, dtype=float)
-    r = _residual(x, G, l0, dim)
+    r = _residual(x, G, l0, dim, particle)
     norm = float(np.max(np.abs(r)))
     if not np.isfinite(norm):
         raise RuntimeError(f"steady_state: the residual is not finite at the guess (G = {G:g})")
     below_tol = norm <= tol
     for it in range(1, max_iter + 1):
-        jac = _jacobian(x, G, l0, dim)
+        jac = _jacobian(x, G, l0, dim, particle)
         try:
             dx = np.linalg.solve(jac, -r)
         except np.linalg.LinAlgError:
@@ -288,7 +346,7 @@ def _newton(x0, G, l0, dim, tol, max_iter):
         lam = 1.0
         while True:
             x_new = x + lam * dx
-            r_new = _residual(x_new, G, l0, dim)
+            r_new = _residual(x_new, G, l0, dim, particle)
             norm_new = float(np.max(np.abs(r_new)))
             if np.isfinite(norm_new) and (norm_new <= (1.0 - 1e-4 * lam) * norm
                                           or norm_new <= tol):
@@ -315,8 +373,8 @@ def _newton(x0, G, l0, dim, tol, max_iter):
     )
 
 
-def _result(x, G, l0, dim, iterations, residual) -> SteadyState:
-    axes, _, tau, _, d, w = _fields(x, G, l0, dim)
+def _result(x, G, l0, dim, particle, iterations, residual) -> SteadyState:
+    axes, _, tau, _, d, w = _fields(x, G, l0, dim, particle)
     nan = math.nan
     full = np.zeros((3, 3))
 
@@ -327,7 +385,7 @@ def _result(x, G, l0, dim, iterations, residual) -> SteadyState:
 
     frame = _rotation(float(x[-1]))
     tau3, d3, w3 = embed(tau), embed(d), embed(w)
-    xi_lab = frame @ (tau3 - 2.0 * d3) @ frame.T
+    xi_lab = frame @ (tau3 + particle.contrast * d3) @ frame.T
     tau_lab = frame @ tau3 @ frame.T
     d0_lab = 0.5 * (l0 + l0.T)
     a, b = float(axes[0]), float(axes[1])
@@ -352,6 +410,7 @@ def _result(x, G, l0, dim, iterations, residual) -> SteadyState:
         N2=float(xi_lab[1, 1] - xi_lab[2, 2]) if dim == 3 else nan,
         iterations=int(iterations), residual=float(residual),
         frame=frame, strain_rate=d3, vorticity=w3, xi=xi_lab, velocity_gradient=l0.copy(),
+        viscosity_ratio=particle.viscosity_ratio, material=particle.label, Jm=particle.Jm,
     )
 
 
@@ -449,11 +508,13 @@ def _check_numerics(tol, max_iter):
 
 
 def steady_state(G, flow="shear", dim=3, lam=None, velocity_gradient=None, guess=None,
-                 tol=1e-12, max_iter=50) -> SteadyState:
+                 tol=1e-12, max_iter=50, *, viscosity_ratio=0.0, material="neo_hookean",
+                 Jm=None) -> SteadyState:
     """Steady state of an initially stress-free sphere (circle) by Newton's method.
 
     Solves (4.5), (4.6) with (4.7), (4.9) (3-D) or (4.10) (2-D) for the aspect ratios and the
-    in-plane orientation; see the module docstring for the formulation.
+    in-plane orientation; see the module docstring for the formulation (also for viscous and
+    Gent particles).
 
     Parameters
     ----------
@@ -472,12 +533,20 @@ def steady_state(G, flow="shear", dim=3, lam=None, velocity_gradient=None, guess
         (``L0[2, :2] = L0[:2, 2] = 0``).
     guess : SteadyState, dict or sequence, optional
         First guess ``(omega1, omega2, theta)`` (3-D) or ``(omega1, theta)`` (2-D). Without it,
-        the linearised theory at small G, the closed form (5.1) for 2-D simple shear, and
-        otherwise continuation in G from G = 0.05 (:func:`steady_state_curve`).
+        the linearised theory at small G, the closed form (5.1) for 2-D simple shear (of the
+        seed's particle), and otherwise continuation in G from G = 0.05
+        (:func:`steady_state_curve`).
     tol : float
         Tolerance on the max-norm of the residual of (4.5), (4.6) (units of the rate).
     max_iter : int
         Newton iterations allowed.
+    viscosity_ratio : float
+        kappa >= 0, the particle's (Kelvin-Voigt) viscosity over the fluid's (as in
+        :func:`softparticles.simulate`); 0 is the seed paper's elastic particle.
+    material : str
+        ``"neo_hookean"`` or ``"gent"`` (with ``Jm``).
+    Jm : float, optional
+        The Gent extensibility, > 0 (``inf``: neo-Hookean); only with ``material="gent"``.
 
     Returns
     -------
@@ -497,29 +566,36 @@ def steady_state(G, flow="shear", dim=3, lam=None, velocity_gradient=None, guess
     dim = checks.dimension(dim)
     G = checks.positive_float(G, "G")
     tol, max_iter = _check_numerics(tol, max_iter)
+    particle = _particle(viscosity_ratio, material, Jm)
     l0 = _flow(flow, lam, velocity_gradient, dim)
+    return _steady_state(G, l0, dim, particle, guess, tol, max_iter)
+
+
+def _steady_state(G, l0, dim, particle, guess, tol, max_iter) -> SteadyState:
+    """:func:`steady_state` with checked arguments."""
     if guess is not None:
         x0 = _guess_vector(guess, dim)
-    elif dim == 2 and _is_simple_shear(l0):
+    elif dim == 2 and _is_simple_shear(l0) and particle == SEED_PARTICLE:
         x0 = _closed_form_guess_2d(G)
     elif G <= SMALL_G:
         x0 = _linear_guess(G, l0, dim)
     else:
-        start = _solve(_linear_guess(SMALL_G, l0, dim), SMALL_G, l0, dim, tol, max_iter)
-        return _continue(start, G, l0, dim, tol, max_iter)
-    return _solve(x0, G, l0, dim, tol, max_iter)
+        start = _solve(_linear_guess(SMALL_G, l0, dim), SMALL_G, l0, dim, particle, tol,
+                       max_iter)
+        return _continue(start, G, l0, dim, particle, tol, max_iter)
+    return _solve(x0, G, l0, dim, particle, tol, max_iter)
 
 
-def _solve(x0, G, l0, dim, tol, max_iter) -> SteadyState:
-    x, it, res = _newton(x0, G, l0, dim, tol, max_iter)
-    return _result(x, G, l0, dim, it, res)
+def _solve(x0, G, l0, dim, particle, tol, max_iter) -> SteadyState:
+    x, it, res = _newton(x0, G, l0, dim, particle, tol, max_iter)
+    return _result(x, G, l0, dim, particle, it, res)
 
 
 def _x_of(state: SteadyState) -> np.ndarray:
     return _guess_vector(state.unknowns, state.dim)
 
 
-def _continue(state: SteadyState, G_target: float, l0, dim, tol, max_iter,
+def _continue(state: SteadyState, G_target: float, l0, dim, particle, tol, max_iter,
               previous: SteadyState | None = None) -> SteadyState:
     """Natural-parameter continuation from ``state`` to ``G_target`` in log G.
 
@@ -546,7 +622,8 @@ def _continue(state: SteadyState, G_target: float, l0, dim, tol, max_iter,
             slope = (x0 - _x_of(prev)) / math.log(cur.G / prev.G)
             x0 = x0 + slope * math.log(G_next / cur.G)
         try:
-            new = _solve(x0, G_next, l0, dim, tol, min(max_iter, CONTINUATION_MAX_ITER))
+            new = _solve(x0, G_next, l0, dim, particle, tol,
+                         min(max_iter, CONTINUATION_MAX_ITER))
             ok = _same_branch(cur, new)
             if not ok:
                 last_error = f"Newton jumped to another branch at G = {G_next:.6g}"
@@ -578,7 +655,8 @@ def _same_branch(old: SteadyState, new: SteadyState) -> bool:
 
 
 def steady_state_curve(G_values, flow="shear", dim=3, lam=None, velocity_gradient=None,
-                       guess=None, tol=1e-12, max_iter=50) -> pd.DataFrame:
+                       guess=None, tol=1e-12, max_iter=50, *, viscosity_ratio=0.0,
+                       material="neo_hookean", Jm=None) -> pd.DataFrame:
     """Steady states along a sequence of G by continuation.
 
     The first G is solved as by :func:`steady_state` (with ``guess`` if given); every further
@@ -591,7 +669,7 @@ def steady_state_curve(G_values, flow="shear", dim=3, lam=None, velocity_gradien
     ----------
     G_values : array_like
         Values of G (> 0), in the order to visit (normally increasing).
-    flow, dim, lam, velocity_gradient, guess, tol, max_iter
+    flow, dim, lam, velocity_gradient, guess, tol, max_iter, viscosity_ratio, material, Jm
         As in :func:`steady_state`.
 
     Returns
@@ -603,8 +681,8 @@ def steady_state_curve(G_values, flow="shear", dim=3, lam=None, velocity_gradien
         ``mu_int``, ``N1``, ``N2``, ``iterations``, ``residual``). ``attrs``: ``dim``,
         ``velocity_gradient``, ``G_last_found`` (the last requested G solved, NaN if none),
         ``G_reached`` (the largest G the continuation solved, between requested values where
-        it stalled: an estimate of a critical G from below) and ``failure`` (the error message
-        of the first G not found, or None).
+        it stalled: an estimate of a critical G from below), ``failure`` (the error message
+        of the first G not found, or None), ``viscosity_ratio``, ``material`` and ``Jm``.
     """
     dim = checks.dimension(dim)
     values = np.asarray(G_values, dtype=float).reshape(-1)
@@ -613,6 +691,7 @@ def steady_state_curve(G_values, flow="shear", dim=3, lam=None, velocity_gradien
     for g in values:
         checks.positive_float(g, "G_values")
     tol, max_iter = _check_numerics(tol, max_iter)
+    particle = _particle(viscosity_ratio, material, Jm)
     l0 = _flow(flow, lam, velocity_gradient, dim)
     rows = []
     failure = None
@@ -622,10 +701,10 @@ def steady_state_curve(G_values, flow="shear", dim=3, lam=None, velocity_gradien
         if failure is None:
             try:
                 if cur is None:
-                    new = steady_state(g, dim=dim, velocity_gradient=l0, guess=guess, tol=tol,
-                                       max_iter=max_iter)
+                    new = _steady_state(float(g), l0, dim, particle, guess, tol, max_iter)
                 else:
-                    new = _continue(cur, float(g), l0, dim, tol, max_iter, previous=prev)
+                    new = _continue(cur, float(g), l0, dim, particle, tol, max_iter,
+                                    previous=prev)
             except RuntimeError as exc:
                 failure = f"G = {g:g}: {exc}"
                 if isinstance(exc, ContinuationError):
@@ -642,7 +721,8 @@ def steady_state_curve(G_values, flow="shear", dim=3, lam=None, velocity_gradien
     df.attrs.update(
         dim=dim, velocity_gradient=l0.tolist(),
         G_last_found=float(cur.G) if cur is not None else math.nan, failure=failure,
-        G_reached=float(G_reached),
+        G_reached=float(G_reached), viscosity_ratio=particle.viscosity_ratio,
+        material=particle.label, Jm=particle.Jm,
     )
     return df
 
@@ -663,7 +743,7 @@ def _warn_branch_end(df: pd.DataFrame, G_reached: float) -> None:
 
 
 def neutral_G(dim=3, flow="shear", lam=None, bracket=(0.5, 1.5), n_scan=21, xtol=1e-13,
-              tol=1e-12) -> float:
+              tol=1e-12, *, viscosity_ratio=0.0, material="neo_hookean", Jm=None) -> float:
     """The "neutral" G at which the steady intrinsic viscosity ``mu'`` changes sign.
 
     GHP11 section 6: about 0.88 for a sphere, exactly 1 for a circular cylinder (5.8). The
@@ -685,6 +765,8 @@ def neutral_G(dim=3, flow="shear", lam=None, bracket=(0.5, 1.5), n_scan=21, xtol
         Absolute tolerance on G.
     tol : float
         Newton tolerance (see :func:`steady_state`).
+    viscosity_ratio, material, Jm
+        The particle, as in :func:`steady_state`.
 
     Returns
     -------
@@ -695,11 +777,13 @@ def neutral_G(dim=3, flow="shear", lam=None, bracket=(0.5, 1.5), n_scan=21, xtol
     ValueError
         If ``mu'`` does not change sign on the bracket.
     """
+    constitution = {"viscosity_ratio": viscosity_ratio, "material": material, "Jm": Jm}
+    _particle(**constitution)  # checked before any work
     lo, hi = (checks.positive_float(v, "bracket") for v in bracket)
     if not lo < hi:
         raise ValueError(f"bracket: expected (low, high) with low < high, got {bracket}")
     grid = np.linspace(lo, hi, checks.positive_int(n_scan, "n_scan"))
-    curve = steady_state_curve(grid, flow=flow, dim=dim, lam=lam, tol=tol)
+    curve = steady_state_curve(grid, flow=flow, dim=dim, lam=lam, tol=tol, **constitution)
     mu = curve.mu_int.to_numpy()
     change = np.nonzero(curve.converged.to_numpy()[:-1] & curve.converged.to_numpy()[1:]
                         & (np.sign(mu[:-1]) != np.sign(mu[1:])))[0]
@@ -710,6 +794,7 @@ def neutral_G(dim=3, flow="shear", lam=None, bracket=(0.5, 1.5), n_scan=21, xtol
     seed = (row.omega1, row.theta) if dim == 2 else (row.omega1, row.omega2, row.theta)
 
     def mu_of(g):
-        return steady_state(g, flow=flow, dim=dim, lam=lam, guess=seed, tol=tol).mu_int
+        return steady_state(g, flow=flow, dim=dim, lam=lam, guess=seed, tol=tol,
+                            **constitution).mu_int
 
     return float(brentq(mu_of, grid[k], grid[k + 1], xtol=xtol, rtol=4 * np.finfo(float).eps))

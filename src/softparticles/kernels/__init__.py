@@ -11,9 +11,11 @@ Layers, each importing only those below it:
 * ``ode``: the steppers behind one interface (``registry``): ``dopri5``, ``dop853``, ``rodas4``,
   their shared step control (``control``) and dense-output form (``dense``).
 * ``model``: the particle. ``layout`` (state and workspace), ``params`` (the packed parameter
-  vector), ``flow`` (the far field ``L0(t)``), ``materials`` (the constitutive laws),
-  ``polarization`` (3.19)/(3.20), ``rhs`` (the right-hand side), ``initial`` (initial states),
-  ``observables`` (rheology and shape from a state).
+  vector), ``flow`` (the far field ``L0(t)``), ``materials`` (the constitutive laws: neo-Hookean,
+  Gent), ``polarization`` (3.19)/(3.20) with the particle's viscosity ratio, ``rhs`` (the
+  right-hand side), ``limits`` (where the model stops: the extensibility limit, a singular
+  polarization), ``initial`` (initial states), ``observables`` (rheology and shape from a
+  state).
 * ``math``: Carlson's integrals, the shape tensors P and R, small linear algebra.
 
 Compile-time choices (the dimension, shape tensors, material and flow protocol of the model

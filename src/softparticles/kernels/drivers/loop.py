@@ -14,6 +14,7 @@ from ..._jit import forwarding, jit, specialise_on_literal
 from ...codes import STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK, model_parts
 from ..analysis.observer import OBSERVERS, RETRY, STOP
 from ..math.linalg import copy_vector
+from ..model.limits import failure_cause
 from ..model.rhs import rhs
 from ..ode.control import STEP_ACCEPTED, STEP_REJECTED, all_finite, initial_step
 from ..ode.registry import attempt, initial_step_order
@@ -94,7 +95,8 @@ def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_
     Returns
     -------
     int
-        ``codes.STATUS_*``.
+        ``codes.STATUS_*``; a failure at a limit of the model is named
+        (``model.limits.failure_cause``).
     """
     counts[0] = 0
     counts[1] = 0
@@ -137,5 +139,7 @@ def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_
             break
     if status == STATUS_OK and not all_finite(y):
         status = STATUS_NON_FINITE
+    # Steps that failed at the material's extensibility limit or a singular polarization.
+    status = failure_cause(model, params, ws, y, status)
     observe_finish(observer, model, stepper, status, t, y, settings, counts, obs)
     return status

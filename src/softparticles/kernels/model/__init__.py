@@ -1,1 +1,1 @@
-"""The particle: state, parameters, far field, materials, polarization, right-hand side."""
+"""The particle: state, parameters, far field, materials, polarization, right-hand side, limits."""

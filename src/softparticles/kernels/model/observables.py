@@ -2,7 +2,8 @@
 
 One place for both ``simulate``'s trajectories and the studies' online analysis:
 
-* :func:`polarization_lab`: ``Xi = tau_e - 2 D^p`` (3.18) in the lab frame, from a state and the
+* :func:`polarization_lab`: ``Xi = tau_e + 2 (kappa - 1) D^p`` in the lab frame (the seed's
+  (3.18) ``tau - 2 D^p`` at kappa = 0 for the neo-Hookean particle), from a state and the
   principal axes and ``D^p`` its right-hand side left in the workspace;
 * :func:`rheology`: the intrinsic viscosity ``mu' = Xi_12 / (2 D0_12)`` (4.18), (5.6), NaN
   without shear rate, and the normal stress differences ``N1 = Xi_11 - Xi_22``,
@@ -22,11 +23,12 @@ from ..math.linalg import sym_from_frame3
 from .flow import rate_factor, velocity_gradient
 from .layout import unpack_stress
 from .materials import elastic_stress_3d
+from .params import P_VISCOUS_CONTRAST
 
 
 @jit
 def polarization_lab(dim, material, params, q, d_p, y, tau, xi):
-    """``xi = tau_e - 2 D^p`` in the lab frame (``tau`` is left holding the lab ``tau_e``).
+    """``xi = tau_e + 2 (kappa - 1) D^p`` in the lab frame (``tau`` is left holding ``tau_e``).
 
     ``q`` and ``d_p`` are the principal axes and ``D^p`` of the right-hand side evaluated at
     ``y`` (``ws[WS_AXES]``, ``ws[WS_STRAIN_RATE]`` right after it).
@@ -34,9 +36,10 @@ def polarization_lab(dim, material, params, q, d_p, y, tau, xi):
     sym_from_frame3(q, d_p, xi)  # D^p in the lab frame
     unpack_stress(dim, y, tau)
     elastic_stress_3d(material, params, tau, tau)
+    contrast = params[P_VISCOUS_CONTRAST]  # 2 (kappa - 1): exactly -2 at kappa = 0
     for r in range(3):
         for c in range(3):
-            xi[r, c] = tau[r, c] - 2.0 * xi[r, c]  # (3.18)
+            xi[r, c] = tau[r, c] + contrast * xi[r, c]  # (3.18), Kelvin-Voigt
 
 
 @jit

@@ -8,7 +8,7 @@ for a sphere (d -> 0). Everything else is computed in that frame too, where P an
 orthotropic:
 
 * the elastic stress ``tau_e`` of the state's ``tau`` (:mod:`.materials`);
-* ``D'``, ``W'`` from (3.19), (3.20) (:mod:`.polarization`);
+* ``D'``, ``W'`` from (3.19), (3.20) with the particle's viscosity ratio (:mod:`.polarization`);
 * (4.4) ``dtau'/dt = L' tau' + tau' L'^T + (2/G) D'`` with ``L' = D' + W'``.
 
 :func:`rhs` is the entry point: ``rhs(model, t, y, dydt, params, ws)`` with ``model`` a
@@ -34,7 +34,7 @@ from ..math.shape_tensors import (
 from .flow import rate_factor, velocity_gradient, velocity_gradient_in_frame
 from .layout import WS_ELASTIC_STRESS, pack_sym3, principal_frame_2d, unpack_sym3
 from .materials import elastic_stress_2d, elastic_stress_3d
-from .params import P_TWO_OVER_G
+from .params import P_TWO_OVER_G, P_VISCOUS_CONTRAST
 from .polarization import polarization_2d, polarization_3d
 
 
@@ -49,6 +49,23 @@ def _d_coth_half(d, exp_i, exp_j):
         d2 = d * d
         return 2.0 + d2 / 6.0 - d2 * d2 / 360.0
     return d * (exp_i + exp_j) / (exp_i - exp_j)
+
+
+@jit(inline="always")
+def shape_coefficients_at(shape_tensors, mu, s1, p, ps, rs, s2, s3):
+    """P and R in the principal frame of an ellipsoid with log squared semi-axes ``mu``.
+
+    ``s1`` gets the squared semi-axes scaled to unit geometric mean (P, R depend on ratios
+    only), ``p``, ``ps``, ``rs`` the coefficients (:mod:`..math.shape_tensors`); ``s2``, ``s3``
+    are scratch. ``shape_tensors`` is a compile-time ``codes.SHAPE_TENSORS_*``.
+    """
+    mean_mu = (mu[0] + mu[1] + mu[2]) / 3.0
+    for i in range(3):
+        s1[i] = math.exp(mu[i] - mean_mu)
+    if shape_tensors == SHAPE_TENSORS_QUADRATURE:
+        shape_coefficients_quadrature_3d(s1, p, ps, rs, s2)
+    else:
+        shape_coefficients_3d(s1, p, ps, rs, s2, s3)
 
 
 @jit
@@ -78,19 +95,12 @@ def rhs_3d(shape_tensors, material, g, y, dydt, params, ws):
     unpack_sym3(y, 6, tau)
     eigh3_fast(psi, mu, q)
 
-    # Squared semi-axes scaled to unit geometric mean: P, R depend on ratios only.
-    mean_mu = (mu[0] + mu[1] + mu[2]) / 3.0
-    for i in range(3):
-        s1[i] = math.exp(mu[i] - mean_mu)
-    if shape_tensors == SHAPE_TENSORS_QUADRATURE:
-        shape_coefficients_quadrature_3d(s1, p, ps, rs, s2)
-    else:
-        shape_coefficients_3d(s1, p, ps, rs, s2, s3)
+    shape_coefficients_at(shape_tensors, mu, s1, p, ps, rs, s2, s3)
 
     velocity_gradient_in_frame(q, params, g, x)  # L0' (D0' + W0')
     sym_to_frame3(q, tau, t_p)  # tau'
     elastic_stress_3d(material, params, t_p, t_e)
-    polarization_3d(p, ps, rs, x, t_e, d_p, w_p, psi, s2, s3)
+    polarization_3d(p, ps, rs, x, t_e, params[P_VISCOUS_CONTRAST], d_p, w_p, psi, s2, s3)
 
     for i in range(3):
         dpsi[i, i] = 2.0 * d_p[i, i]
@@ -163,7 +173,8 @@ def rhs_2d(material, g, y, dydt, params, ws):
     t01 = -s2 * t_half + c2 * t01_lab
 
     e00, e11, e01 = elastic_stress_2d(material, params, t00, t11, t01)
-    d00, d11, d01, w01 = polarization_2d(p11, p66, r66, dp00, dp11, dp01, w0_01, e00, e11, e01)
+    d00, d11, d01, w01 = polarization_2d(p11, p66, r66, dp00, dp11, dp01, w0_01, e00, e11, e01,
+                                         params[P_VISCOUS_CONTRAST])
     d_p[0, 0] = d00
     d_p[1, 1] = d11
     d_p[0, 1] = d01

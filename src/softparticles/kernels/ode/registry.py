@@ -36,8 +36,9 @@ METHODS = tuple(importlib.import_module(f".{label}", __package__) for label in S
 def stepper_codes(method: str, g, stiff_below_G: float) -> np.ndarray:
     """The ``codes.STEPPER_*`` of each case under ``method``.
 
-    ``"auto"`` is RODAS4 where ``G < stiff_below_G`` and ``codes.AUTO_EXPLICIT`` elsewhere: the
-    one rule of ``simulate`` and of the studies.
+    ``"auto"`` is RODAS4 where ``g < stiff_below_G`` and ``codes.AUTO_EXPLICIT`` elsewhere: the
+    one rule of ``simulate`` and of the studies. ``g`` is each case's G as the rule sees it,
+    ``codes.stiffness_G`` (G itself for a purely elastic particle).
     """
     g = np.asarray(g, dtype=np.float64)
     if method != "auto":

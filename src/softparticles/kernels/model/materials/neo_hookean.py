@@ -7,6 +7,8 @@ stress evolved by (4.4).
 
 from __future__ import annotations
 
+import math
+
 from ...._jit import jit
 
 
@@ -22,3 +24,9 @@ def stress_3d(params, tau, out):
 def stress_2d(params, t11, t22, t12):
     """The in-plane stress, unchanged."""
     return t11, t22, t12
+
+
+@jit(inline="always")
+def limit_margin(params, trace_tau):
+    """No extensibility limit: the margin is infinite."""
+    return math.inf
