@@ -44,10 +44,15 @@ LIMIT_MARGIN = 1e-8
 
 
 @jit(inline="always")
-def _failed(status):
-    """The statuses a limit of the model can cause."""
-    return (status == STATUS_STEP_UNDERFLOW or status == STATUS_NON_FINITE
-            or status == STATUS_MAX_STEPS)
+def _failed(status, y):
+    """A status a limit of the model can cause, with a finite last state to look at."""
+    if not (status == STATUS_STEP_UNDERFLOW or status == STATUS_NON_FINITE
+            or status == STATUS_MAX_STEPS):
+        return False
+    for i in range(y.shape[0]):
+        if not math.isfinite(y[i]):
+            return False
+    return True
 
 
 @jit(inline="always")
@@ -108,12 +113,12 @@ def failure_cause(model, params, ws, y, status):
 
     ``STATUS_EXTENSIBILITY_LIMIT`` or ``STATUS_SINGULAR_POLARIZATION`` where ``y`` is within
     :data:`LIMIT_MARGIN` of that limit and the integration failed (``status`` is
-    ``STATUS_STEP_UNDERFLOW``, ``STATUS_NON_FINITE`` or ``STATUS_MAX_STEPS``); ``status``
-    otherwise. ``model`` is a
+    ``STATUS_STEP_UNDERFLOW``, ``STATUS_NON_FINITE`` or ``STATUS_MAX_STEPS``, and ``y`` is
+    finite); ``status`` otherwise. ``model`` is a
     compile-time ``codes.model_code`` (only its variant's code is compiled); ``ws`` is the
     model's workspace, used as scratch. Under ``NUMBA_DISABLE_JIT=1`` it runs as Python.
     """
-    if not _failed(status):
+    if not _failed(status, y):
         return status
     dim, shape_tensors, material, _ = model_parts(model)
     if extensibility_margin(dim, material, params, y) < LIMIT_MARGIN:
@@ -134,7 +139,7 @@ def _failure_cause_of(model):
 
     if dim == 2:
         def impl_2d(model, params, ws, y, status):
-            if not _failed(status):
+            if not _failed(status, y):
                 return status
             if material_limit_margin(material, params, y[3] + y[4]) < LIMIT_MARGIN:
                 return STATUS_EXTENSIBILITY_LIMIT
@@ -144,7 +149,7 @@ def _failure_cause_of(model):
         return impl_2d
 
     def impl_3d(model, params, ws, y, status):
-        if not _failed(status):
+        if not _failed(status, y):
             return status
         if material_limit_margin(material, params, y[6] + y[7] + y[8]) < LIMIT_MARGIN:
             return STATUS_EXTENSIBILITY_LIMIT
