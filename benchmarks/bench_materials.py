@@ -55,11 +55,11 @@ def _run_direct(dim, cases, particle, integration, classification, threads):
     """The batch kernel with the particle's parameters (what ``evaluate_chunk`` does)."""
     import numpy as np
 
-    from softparticles.codes import MATERIAL_GENT, model_code, stiff_threshold, stiffness_G
+    from softparticles.codes import MATERIAL_GENT, model_code
     from softparticles.engine import summary_frame
     from softparticles.kernels.drivers.batch import run_batch, settings_vector
     from softparticles.kernels.model.params import pack_params
-    from softparticles.kernels.ode.registry import stepper_codes
+    from softparticles.settings import stepper_codes, stiff_threshold, stiffness_G
 
     n = len(cases)
     kappa, jm = _particle_columns(particle, n, dim)

@@ -70,7 +70,7 @@ def newton_curves(quick: bool) -> dict:
 
 
 def stretch_of(omega1):
-    """a of the unit-volume prolate spheroid b = c = a^(-1/2), from b/a = a^(-3/2)."""
+    """The stretch a of the unit-volume prolate spheroid b = c = a^(-1/2), from b/a = a^(-3/2)."""
     return np.asarray(omega1, dtype=float) ** (-2.0 / 3.0)
 
 

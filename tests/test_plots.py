@@ -7,9 +7,10 @@ import pandas as pd
 import pytest
 from matplotlib.collections import LineCollection, QuadMesh
 
-from softparticles import engine, load, run_study
+from softparticles import load, run_study
 from softparticles.datasets import combine
 from softparticles.plots import PlotWarning, check_plot_section, phase_diagram, save_study_plot
+from softparticles.study import evaluate as evaluation
 from softparticles.study.spec import validate
 from study_fakes import fake_evaluate
 
@@ -24,7 +25,7 @@ def study(name, G=None, aspect_b=None, **extra):
 @pytest.fixture
 def run(tmp_path, monkeypatch):
     """Run a study dict with the fake evaluate; returns its results."""
-    monkeypatch.setattr(engine, "evaluate_chunk", fake_evaluate)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", fake_evaluate)
 
     def run_(raw):
         return load(run_study(raw, out=tmp_path / raw["study"]["name"], progress=False))

@@ -9,9 +9,22 @@ import numpy as np
 import pandas as pd
 
 from . import checks
+from .codes import STATUS_LABELS, model_code
+from .compilation import announce, compiling_message, trajectory_kernel_state
 from .flows import resolve_flow
+from .settings import METHODS, STEPPER_LABELS, stepper_codes, stiff_threshold, stiffness_G
 
 SHAPE_TENSOR_METHODS = {"closed_form": 0, "quadrature": 1}
+#: Most output times of one trajectory: each takes about 1 kB while the table is built.
+MAX_OUTPUT_TIMES = 1_000_000
+
+
+def output_times(count: int, name: str) -> int:
+    """``count`` output times, refused beyond :data:`MAX_OUTPUT_TIMES` (before allocating)."""
+    if count > MAX_OUTPUT_TIMES:
+        raise ValueError(f"{name}: at most {MAX_OUTPUT_TIMES:,} output times (each takes about "
+                         f"1 kB of memory while the table is built), got {count:,}")
+    return count
 
 
 class IntegrationWarning(UserWarning):
@@ -134,11 +147,11 @@ def simulate(
         relaxation at small G) or ``"auto"``: rodas4 when ``G < stiff_below_G``, else dop853 —
         the same rule as the batch engine.
     stiff_below_G : float, optional
-        Threshold of ``"auto"``; by default ``softparticles.engine.STIFF_BELOW_G[dim]`` (0.01
+        Threshold of ``"auto"``; by default ``softparticles.settings.STIFF_BELOW_G[dim]`` (0.01
         in 2-D, 0.003 in 3-D: the measured break-even of RODAS4 and DOP853). With a viscosity
         ratio kappa it is compared with ``G (1 + 2 kappa / 3)`` (3-D) or ``G (1 + kappa)``
         (2-D): the particle's viscosity slows the stiff stress relaxation
-        (``codes.stiffness_G``).
+        (``settings.stiffness_G``).
     viscosity_ratio : float
         kappa >= 0, the particle's (Kelvin-Voigt) viscosity over the fluid's; 0 (default) is
         the seed paper's purely elastic particle, large values approach a rigid one (Jeffery
@@ -163,18 +176,8 @@ def simulate(
         ``velocity_gradient``, ``method`` (the stepper used), ``viscosity_ratio``,
         ``material`` and ``Jm`` (None for the neo-Hookean material).
     """
-    from .codes import (
-        METHODS,
-        STATUS_LABELS,
-        STEPPER_LABELS,
-        model_code,
-        stiff_threshold,
-        stiffness_G,
-    )
-    from .kernels.drivers.trajectory import N_OBSERVABLES, integrate_trajectory
-    from .kernels.model.params import pack_params
-    from .kernels.ode.registry import stepper_codes
-
+    # Every argument is checked before the kernels are imported or compiled, with the rules
+    # (and messages) of the study spec's fields: softparticles.checks.
     dim = checks.dimension(dim)
     G = checks.positive_float(G, "G")
     kappa = checks.viscosity_ratio(viscosity_ratio)
@@ -183,32 +186,27 @@ def simulate(
     axes = checks.semi_axes(np.ones(dim) if axes is None else axes, dim)
     frame = _initial_frame(orientation, orientation_deg, dim)
     t_end = checks.positive_float(t_end, "t_end")
-    rtol = checks.positive_float(rtol, "rtol")
+    rtol = checks.relative_tolerance(rtol, "rtol")
     atol = checks.positive_float(atol, "atol")
-    if rtol < 1e-14:
-        raise ValueError(f"rtol: below 1e-14 is beyond double precision, got {rtol}")
-    h_max = float(h_max)
-    if not h_max > 0.0:
-        raise ValueError(f"h_max: must be > 0, got {h_max}")
+    h_max = checks.step_limit(h_max, "h_max")
     max_steps = checks.positive_int(max_steps, "max_steps")
-    if shape_tensors not in SHAPE_TENSOR_METHODS:
-        raise ValueError(
-            f"shape_tensors: expected one of {', '.join(SHAPE_TENSOR_METHODS)}, "
-            f"got {shape_tensors!r}"
-        )
-    if method not in METHODS:
-        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    shape_tensors = checks.choice(shape_tensors, "shape_tensors", tuple(SHAPE_TENSOR_METHODS))
+    if shape_tensors == "quadrature" and dim == 2:
+        raise ValueError("shape_tensors: 'quadrature' integrates over the sphere and is 3-D "
+                         "only; use 'closed_form' with dim=2")
+    method = checks.choice(method, "method", METHODS)
     if stiff_below_G is not None:
         stiff_below_G = checks.nonnegative_float(stiff_below_G, "stiff_below_G")
-    stiff_below_G = stiff_threshold(stiff_below_G, dim)
-    stepper = int(stepper_codes(method, stiffness_G(G, kappa, dim), stiff_below_G))
+    stepper = int(stepper_codes(method, stiffness_G(G, kappa, dim),
+                                stiff_threshold(stiff_below_G, dim)))
     method = STEPPER_LABELS[stepper]
     extra_row = False  # t_end appended to t_eval only to integrate that far, not reported
     if t_eval is None:
-        n_out = checks.positive_int(n_out, "n_out")
+        n_out = output_times(checks.positive_int(n_out, "n_out"), "n_out")
         t_out = np.linspace(0.0, t_end, max(n_out, 2))
     else:
-        t_out = np.asarray(t_eval, dtype=float).reshape(-1)
+        t_out = checks.real_array(t_eval, "t_eval", "an array of times").reshape(-1)
+        output_times(t_out.size, "t_eval")
         if t_out.size == 0 or not np.all(np.isfinite(t_out)):
             raise ValueError("t_eval: must be a non-empty array of finite times")
         if np.any(np.diff(t_out) < 0.0) or t_out[0] < 0.0 or t_out[-1] > t_end:
@@ -218,6 +216,13 @@ def simulate(
             extra_row = True
     if tau0 is not None:
         tau0 = _initial_stress_state(tau0, dim, G, jm)
+
+    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors], material_code)
+    if trajectory_kernel_state(model, stepper) == "compile":  # say so once, before the wait
+        announce(("trajectory", model, stepper),
+                 compiling_message(f"{dim}-D trajectory kernel", [method]))
+    from .kernels.drivers.trajectory import N_OBSERVABLES, integrate_trajectory
+    from .kernels.model.params import pack_params
 
     y0, mu0 = initial_state(dim, axes, frame, tau0)
     n_state = y0.size
@@ -229,7 +234,6 @@ def simulate(
     theta_out = np.full(m, np.nan)
     obs_out = np.full((m, N_OBSERVABLES), np.nan)
     stats = np.zeros(4, dtype=np.int64)
-    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors], material_code)
     status = integrate_trajectory(
         model, stepper, pack_params(G, l0, kappa, jm), y0, np.ascontiguousarray(frame), mu0,
         t_out, rtol, atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out,

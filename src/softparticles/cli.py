@@ -436,31 +436,11 @@ def _collected(category):
 
 def _dry_run(args, out: Path, threads) -> int:
     """What ``run`` would do: cases, chunks, estimated time and disk size; nothing written."""
-    from .backends.local import format_duration
     from .study import dry_run
 
-    plan = dry_run(args.study, out=out, threads=threads)
-    seconds, size = plan.get("seconds"), plan.get("bytes")
-    rows = [
-        ("study", f"{plan['n_cases']:,} cases in {plan['n_chunks']:,} chunks of "
-                  f"{plan['chunk_size']:,}"),
-        ("to run", f"{plan['cases_to_run']:,} cases in {plan['chunks_to_run']:,} chunks "
-                   f"({plan['n_cases'] - plan['cases_to_run']:,} already in {out})"),
-        ("run time", "unknown" if seconds is None else f"about {format_duration(seconds)} "
-                     "(estimated from a calibration run)"),
-        ("disk size", "unknown" if size is None else f"about {_size_text(size)}"),
-    ]
-    _print_rows(rows)
-    print("nothing was written (--dry-run)")
+    plan = dry_run(args.study, out=out, overwrite=args.overwrite, threads=threads)
+    _print_rows(plan.summary())
     return 0
-
-
-def _size_text(size: float) -> str:
-    for unit in ("bytes", "kB", "MB", "GB"):
-        if size < 1000 or unit == "GB":
-            return f"{size:.3g} {unit}" if unit != "bytes" else f"{int(size)} bytes"
-        size /= 1000
-    raise AssertionError("unreachable")
 
 
 @contextlib.contextmanager
@@ -547,15 +527,11 @@ def _verify(args, parser) -> int:
         report = verify(args.directory)
     except ValueError as exc:  # not a study directory at all
         parser.error(str(exc))
-    problems = report["problems"]
-    for file, problem in problems:
-        print(f"BAD {file}: {problem}")
-    checked = f"{report['parts_checked']:,} part files, {report['cases_checked']:,} cases"
-    if problems:
-        print(f"{args.directory}: {len(problems)} problem(s) in {checked}; rerun the study "
+    print(report.summary())
+    if not report.ok:
+        print(f"softparticles verify: {len(report.problems)} problem(s); rerun the study "
               "(softparticles run) to recompute the damaged parts", file=sys.stderr)
         return 1
-    print(f"{args.directory}: ok ({checked})")
     return 0
 
 

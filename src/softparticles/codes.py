@@ -69,17 +69,6 @@ def stiff_threshold(value, dim: int) -> float:
     return STIFF_BELOW_G[dim] if value is None else float(value)
 
 
-def stiffness_G(G, viscosity_ratio, dim: int):
-    """The G that ``method = "auto"`` compares with ``stiff_below_G`` (numbers or arrays).
-
-    The stress relaxation that makes small G stiff has the rate ``2 / (G (3 + 2 kappa))`` (3-D)
-    or ``1 / (G (1 + kappa))`` (2-D) about the stress-free sphere (circle), P = K/5 (K/4) in
-    (3.19): the particle's viscosity kappa slows it, as G times ``1 + 2 kappa / 3``
-    (``1 + kappa``) would. At kappa = 0 this is G itself, exactly.
-    """
-    return G * (1.0 + viscosity_ratio * (2.0 / 3.0 if dim == 3 else 1.0))
-
-
 def _define(kind: str, table: tuple) -> None:
     names = globals()
     names[f"{kind}_LABELS"] = tuple(label for label, _ in table)

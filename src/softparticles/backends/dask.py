@@ -39,9 +39,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..study import evaluate as evaluation
 from ..study import sampling, sink
+from ..study.progress import Progress
 from ..study.spec import to_toml
-from .local import _evaluate
 
 #: Seconds to wait for a scheduler before giving up (``connect_timeout``).
 CONNECT_TIMEOUT = 5.0
@@ -152,11 +153,12 @@ def run_dask(spec: dict, out, *, scheduler, spec_text: str | None = None,
     overwrite : bool
         Replace a study already in ``out``.
     progress : bool
-        Show a tqdm progress bar, updated after each chunk is written.
+        Report progress on stderr after each chunk is written
+        (:class:`softparticles.study.progress.Progress`).
     evaluate : callable, optional
         ``evaluate(cases, dim, integration, classification, threads) -> DataFrame``, run on
         the workers, so it must be importable there (or picklable by value);
-        :func:`softparticles.engine.evaluate_chunk` (looked up at call time) by default.
+        :func:`softparticles.study.evaluate.evaluate_chunk` (looked up at call time) by default.
     retries : int
         Times a chunk is run again after ``evaluate`` raised.
     connect_timeout : float, optional
@@ -187,37 +189,38 @@ def run_dask(spec: dict, out, *, scheduler, spec_text: str | None = None,
     if isinstance(retries, bool) or not isinstance(retries, (int, np.integer)) or retries < 0:
         raise ValueError(f"retries: must be an integer >= 0, got {retries!r}")
     if evaluate is None:
-        from .. import engine  # pickled by reference: the workers import it themselves
-
-        evaluate = engine.evaluate_chunk
+        evaluate = evaluation.evaluate_chunk  # pickled by reference: workers import it
     sink.check_target(out, spec, overwrite)  # refuse another study before starting anything
     timeout = CONNECT_TIMEOUT if connect_timeout is None else float(connect_timeout)
     with _connect(target, timeout) as client, sink.writer_lock(out):
-        sink.prepare(out, spec, to_toml(spec) if spec_text is None else spec_text, overwrite)
+        prepared = sink.prepare(out, spec, to_toml(spec) if spec_text is None else spec_text,
+                                overwrite)
+        for line in prepared.messages(out):
+            print(line, file=sys.stderr)
         lay = sampling.layout(spec)
         todo = sink.remaining_chunks(out, spec)
-        todo_cases = sum(stop - start for start, stop in map(lay.bounds, todo))
+        todo_cases = todo.n_cases(lay)
         if todo and not client.nthreads():
             print(f"no Dask workers are connected to {client.scheduler.address} yet: the "
                   "chunks wait until workers join (dask worker ADDRESS)", file=sys.stderr)
 
-        from tqdm import tqdm
-
         try:
-            with tqdm(total=lay.n_cases, initial=lay.n_cases - todo_cases, unit=" cases",
-                      desc=spec["study"]["name"], disable=not progress,
-                      dynamic_ncols=True) as bar:
-                _run_chunks(client, spec, out, lay, todo, threads, evaluate, retries, bar)
+            with Progress(lay.n_cases, lay.n_cases - todo_cases, spec["study"]["name"],
+                          progress) as report:
+                _run_chunks(client, spec, out, lay, todo, threads, evaluate, retries, report)
         except KeyboardInterrupt:
+            sink.finish(out, spec)
             print(f"\ninterrupted: {len(sink.part_files(out))} of {lay.n_chunks} chunks are "
                   f"safely in {out}; the chunks in progress on the cluster were cancelled. Run "
                   "the same command again to resume.", file=sys.stderr)
             raise
         except Exception as exc:
+            sink.finish(out, spec)
             print(f"\nfailed: {type(exc).__name__}: {exc}\n{len(sink.part_files(out))} of "
                   f"{lay.n_chunks} chunks are safely in {out}; fix the cause and run the same "
                   "command again to resume.", file=sys.stderr)
             raise
+        sink.finish(out, spec)
     return out
 
 
@@ -296,12 +299,12 @@ class _Window:
         return self.limit
 
 
-def _run_chunks(client, spec, out, lay, todo, threads, evaluate, retries, bar) -> None:
+def _run_chunks(client, spec, out, lay, todo, threads, evaluate, retries, report) -> None:
     """Submit the chunks of ``todo`` in a window and write each result as it arrives."""
     from distributed import as_completed
 
     prefix = f"softparticles-chunk-{uuid.uuid4().hex[:8]}"  # fresh keys: never mix runs
-    queue = iter(todo)
+    queue = iter(sink.run_order(todo, lay.n_chunks))  # a coarse preview first
     futures = {}  # future -> chunk, for the chunks in flight
     done = as_completed(loop=client.loop)
     window = _Window(client)
@@ -326,7 +329,7 @@ def _run_chunks(client, spec, out, lay, todo, threads, evaluate, retries, bar) -
             frame = future.result()  # raises the task's exception (or KilledWorker)
             future.release()
             sink.write_chunk(out, spec, chunk, frame)
-            bar.update(len(frame))
+            report.update(len(frame))
             del frame
             refill()
     finally:
@@ -358,4 +361,4 @@ def _run_chunk(spec: dict, chunk: int, threads: int | None, evaluate):
     cases = sampling.chunk_cases(spec, chunk)
     n_threads = worker_threads(threads)
     with _CHUNK_LOCK:
-        return _evaluate(evaluate, spec, cases, n_threads)
+        return evaluation.call_evaluate(evaluate, spec, cases, n_threads)
