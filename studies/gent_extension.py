@@ -12,8 +12,9 @@ Einstein's 5/2 (both per volume fraction). Lines: Newton; markers: the study's s
 (window means). The dashed line marks the neo-Hookean fold G_c, where its steady branch ends:
 above it the neo-Hookean particle stretches without bound (the study's cases there end
 "stretching"), while every finite Jm keeps a steady state, its stretch bounded by the limit
-``a^2 + 2/a - 3 = Jm`` (dotted) and its extensional viscosity rising with G
-(extension-thickening).
+``a^2 + 2/a - 3 = Jm`` (dotted): the suspension is extension-thickening, its extensional
+viscosity rising with G to a plateau that grows with Jm (the stress that holds the particle at
+its limiting shape, ``P tau_e = D0``).
 
 Checked (``summary.md``): the study's steady stretch against the Newton line; the Newton
 stretch against the scalar equation of the steady state, ``D0 = P tau_e`` (D^p = 0), is a test
@@ -103,9 +104,13 @@ def figure(df, curves):
         ax.set_xlabel("G")
     ax_a.text(g_fold * 1.08, 0.97, f"neo-Hookean fold\nG = {g_fold:.4f}", va="top",
               transform=ax_a.get_xaxis_transform(), fontsize=8, color="0.3")
-    ax_a.set_yscale("log")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    for ax in (ax_a, ax_v):
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
     ax_a.set_ylabel("steady stretch a (semi-axis along the extension)")
-    ax_v.set_yscale("log")
     ax_v.set_ylabel("intrinsic extensional viscosity $N_1 / 3$")
     ax_v.axhline(2.5, color="0.6", lw=0.8)
     ax_a.legend(fontsize=8, loc="upper left")

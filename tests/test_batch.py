@@ -19,7 +19,8 @@ def make_cases(rows, dim):
     out = []
     for i, (g, ab, ac, th, flow, lam) in enumerate(rows):
         l0 = named_velocity_gradient(flow, lam)
-        row = {"case_id": i, "G": g, "aspect_b": ab, "aspect_c": ac if dim == 3 else np.nan,
+        row = {"case_id": i, "G": g, "viscosity_ratio": 0.0, "material": "neo_hookean",
+               "Jm": np.inf, "aspect_b": ab, "aspect_c": ac if dim == 3 else np.nan,
                "theta0_deg": th, "phi0_deg": 0.0, "psi0_deg": 0.0, "flow": flow,
                "lam": np.nan if lam is None else lam}
         row.update({f"L0_{a + 1}{b + 1}": l0[a, b] for a in range(3) for b in range(3)})

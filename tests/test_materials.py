@@ -590,3 +590,41 @@ def test_cli_simulate_takes_the_particle(tmp_path, capsys):
             main(["simulate", "--G", "0.3", "--dim", "2", *argv])
         err = capsys.readouterr().err
         assert info.value.code == 2 and message in err, (argv, err)
+
+
+# --------------------------------------------------------------------------------------------
+# The seed's particle: bit for bit the engine before viscous and Gent particles
+# --------------------------------------------------------------------------------------------
+
+
+def _seed_reference():
+    import sys
+    from pathlib import Path
+
+    data = Path(__file__).parent / "data"
+    sys.path.insert(0, str(data))
+    try:
+        from make_seed_reference import ATTRS, TRAJECTORIES
+    finally:
+        sys.path.remove(str(data))
+    return TRAJECTORIES, ATTRS, np.load(data / "seed_trajectories.npz")
+
+
+@pytest.mark.parametrize("particle", [
+    {}, {"viscosity_ratio": 0.0}, {"viscosity_ratio": 0.0, "material": "gent", "Jm": math.inf}])
+def test_the_seed_particle_reproduces_the_engine_before_the_change_bit_for_bit(particle):
+    # seed_trajectories.npz was written by main at d056d4c (make_seed_reference.py): 2-D and
+    # 3-D, shear and extension, each stepper. kappa = 0 and Jm = inf change no bit of it,
+    # nor the step counts. (The same for studies: tests/test_materials_studies.py.)
+    trajectories, attrs, ref = _seed_reference()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for k, kwargs in enumerate(trajectories):
+            df = simulate(**kwargs, **particle)
+            columns = [key.split("/", 1)[1] for key in ref.files
+                       if key.startswith(f"{k}/") and key != f"{k}/attrs"]
+            assert len(columns) > 20
+            for column in columns:
+                assert np.array_equal(df[column].to_numpy(), ref[f"{k}/{column}"],
+                                      equal_nan=True), (k, column)
+            assert [df.attrs[name] for name in attrs] == ref[f"{k}/attrs"].tolist(), k

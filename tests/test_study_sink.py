@@ -13,7 +13,7 @@ from softparticles.backends import local
 from softparticles.backends.local import run_local, validate_threads
 from softparticles.study import evaluate as evaluation
 from softparticles.study import info, load, read_spec, sink
-from softparticles.study.schema import REGIME_LABELS, STATUS_LABELS
+from softparticles.study.schema import REGIME_LABELS, SCHEMA_VERSION, STATUS_LABELS
 from softparticles.study.spec import canonical_json, spec_hash
 from study_fakes import TINY_STUDY, InterruptOnCall, fake_evaluate
 
@@ -60,7 +60,7 @@ def test_schema_and_metadata(reference):
         assert kv["softparticles.spec"] == canonical_json(spec)
         assert kv["softparticles.spec_hash"] == spec_hash(spec)
         assert kv["softparticles.version"] == softparticles.__version__
-        assert kv["softparticles.schema_version"] == "1"
+        assert kv["softparticles.schema_version"] == str(SCHEMA_VERSION) == "2"
         assert kv["softparticles.numba_version"] and kv["softparticles.chunk"] == str(k)
         assert meta.num_rows == (8 if k == 4 else 10)
     manifest = json.loads((out / "_manifest.json").read_text())

@@ -50,10 +50,14 @@ REGIME_COLORS = {
 NAN_COLOR = "#E4E4E4"
 BOUNDARY_STYLE = {"color": "black", "linewidth": 0.9}
 #: Case parameters: the columns that can vary across a study.
-PARAMETERS = ("G", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg", "psi0_deg", "flow", "lam")
+PARAMETERS = ("G", "viscosity_ratio", "material", "Jm", "aspect_b", "aspect_c", "theta0_deg",
+              "phi0_deg", "psi0_deg", "flow", "lam")
 #: Readable axis labels; other columns get their name and units.
 LABELS = {
     "G": "G",
+    "viscosity_ratio": "κ (viscosity ratio)",
+    "material": "material",
+    "Jm": "J_m (Gent extensibility)",
     "aspect_b": "b/a (initial)",
     "aspect_c": "c/a (initial)",
     "theta0_deg": "θ₀ (deg)",
@@ -607,13 +611,21 @@ def _title_lines(df: pd.DataFrame, exclude, projected: list[str]) -> list[list[s
     if specs and all(spec.get("study", {}).get("dim") == 2 for spec in specs):
         exclude = (*exclude, "phi0_deg", "psi0_deg")  # always 0 in 2-D
     fixed = [f"{label(p)} = {_value_text(df[p].dropna().iloc[0])}" for p in PARAMETERS
-             if p in df.columns and p not in exclude and df[p].nunique(dropna=True) == 1]
+             if p in df.columns and p not in exclude and df[p].nunique(dropna=True) == 1
+             and not _seed_particle(p, df[p].dropna().iloc[0])]
     lines = [[name]] if name else []
     if fixed:
         lines.append(fixed)
     if projected:
         lines.append(["points projected over " + ", ".join(label(p) for p in projected)])
     return lines
+
+
+def _seed_particle(parameter: str, value) -> bool:
+    """Whether ``parameter`` holds the seed paper's particle (kappa 0, neo-Hookean): no title."""
+    from .study.schema import LEGACY_VALUES
+
+    return parameter in LEGACY_VALUES and value == LEGACY_VALUES[parameter]
 
 
 def _wrapped(lines: list[list[str]], width: int) -> str:

@@ -10,7 +10,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..settings import INTEGRATION_DEFAULTS, STEPPER_LABELS, stepper_codes, stiff_threshold
+from ..settings import (
+    INTEGRATION_DEFAULTS,
+    STEPPER_LABELS,
+    stepper_codes,
+    stiff_threshold,
+    stiffness_G,
+)
 from .schema import REGIME_LABELS, STATUS_LABELS, SUMMARY_COLUMNS
 
 #: Raised whenever the engine's results for an unchanged study spec change (2: DOP853 as the
@@ -29,7 +35,9 @@ def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classificat
     Parameters
     ----------
     cases : pandas.DataFrame
-        One row per case with the columns of :data:`CASE_COLUMNS` (already validated).
+        One row per case with the columns of :data:`CASE_COLUMNS` (already validated). Without
+        the columns of the particle's constitution (``viscosity_ratio``, ``material``, ``Jm``)
+        the cases are the seed paper's elastic neo-Hookean particles.
     dim : int
         2 or 3 (the whole study has one dimension).
     integration, classification : dict
@@ -40,14 +48,19 @@ def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classificat
     Returns
     -------
     pandas.DataFrame
-        ``cases`` followed by the columns of :data:`SUMMARY_COLUMNS`, same row order.
+        ``cases`` followed by the columns of :data:`SUMMARY_COLUMNS`, same row order;
+        ``tau_*_final`` is the elastic stress (the Gent factor applied).
     """
-    from ..codes import model_code
+    from ..codes import MATERIAL_LABELS, model_code
     from ..kernels.drivers.batch import run_batch
     from ..kernels.model.params import pack_params
 
     n = len(cases)
     g = cases["G"].to_numpy(np.float64)
+    kappa = _column(cases, "viscosity_ratio", 0.0)
+    jm = _column(cases, "Jm", np.inf)
+    materials = (cases["material"].to_numpy(dtype=object) if "material" in cases
+                 else np.full(n, "neo_hookean", dtype=object))
     shapes = np.empty((n, 5))
     shapes[:, 0] = cases["aspect_b"].to_numpy(np.float64)
     shapes[:, 1] = cases["aspect_c"].to_numpy(np.float64) if dim == 3 else 1.0
@@ -56,12 +69,50 @@ def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classificat
     for i in range(3):
         for j in range(3):
             l0[:, i, j] = cases[f"L0_{i + 1}{j + 1}"].to_numpy(np.float64)
-    steppers = stepper_codes(integration.get("method", "auto"), g,
+    steppers = stepper_codes(integration.get("method", "auto"), stiffness_G(g, kappa, dim),
                              stiff_threshold(integration.get("stiff_below_G"), dim))
-    floats, ints = run_batch(model_code(dim), shapes, pack_params(g, l0),
-                             settings_vector(integration, classification, dim), steppers,
-                             threads)
+    params = pack_params(g, l0, kappa, jm)
+    settings = settings_vector(integration, classification, dim)
+    labels = list(dict.fromkeys(materials))
+    if len(labels) == 1:  # a study has one material: the whole chunk at once
+        floats, ints = run_batch(model_code(dim, 0, MATERIAL_LABELS.index(labels[0])), shapes,
+                                 params, settings, steppers, threads)
+    else:
+        floats = ints = None
+        for label in labels:
+            picked = np.flatnonzero(materials == label)
+            f_part, i_part = run_batch(model_code(dim, 0, MATERIAL_LABELS.index(label)),
+                                       shapes[picked], params[picked], settings,
+                                       steppers[picked], threads)
+            if floats is None:
+                floats = np.empty((n, f_part.shape[1]))
+                ints = np.empty((n, i_part.shape[1]), dtype=i_part.dtype)
+            floats[picked], ints[picked] = f_part, i_part
+    _elastic_final_stress(floats, g, jm)
     return summary_frame(cases, floats, ints)
+
+
+def _column(cases: pd.DataFrame, name: str, default: float) -> np.ndarray:
+    if name in cases:
+        return cases[name].to_numpy(np.float64)
+    return np.full(len(cases), default)
+
+
+def _elastic_final_stress(floats: np.ndarray, g: np.ndarray, jm: np.ndarray) -> None:
+    """``tau_*_final`` from the state's ``tau`` to the Gent elastic stress ``f tau``, in place.
+
+    ``f = 1 / (1 - (G / Jm) tr tau)`` (``kernels.model.materials.gent``; the trace is frame
+    invariant, NaN ``tau_cc`` in 2-D counts as 0). Rows with ``Jm = inf`` are left as they are.
+    """
+    from ..kernels.analysis.online import FLOAT_FIELDS
+
+    finite = np.isfinite(jm)
+    if not finite.any():
+        return
+    first = FLOAT_FIELDS.index("tau_aa_final")
+    block = floats[finite, first:first + 6]
+    trace = np.nansum(block[:, :3], axis=1)
+    floats[finite, first:first + 6] = block / (1.0 - g[finite] / jm[finite] * trace)[:, None]
 
 
 def settings_vector(integration: dict, classification: dict, dim: int) -> np.ndarray:
@@ -97,6 +148,8 @@ def summary_frame(cases: pd.DataFrame, floats: np.ndarray, ints: np.ndarray) -> 
     df["regime"] = df["regime"].astype("string")
     df["stepper"] = df["stepper"].astype("string")
     df["flow"] = df["flow"].astype("string")
+    if "material" in df:
+        df["material"] = df["material"].astype("string")
     return df
 
 

@@ -78,6 +78,7 @@ class Lattice:
         self.shape = tuple((n - 1) * self.step + 1 for n in self.coarse_shape)
         self.size = math.prod(self.shape)
         self._params = params
+        self._material = spec["study"]["material"]
         self.outer_axes = tuple(name for name in sampled_axes(params, self.dim)
                                 if name not in self.axes)
         self._outer_ranges = [params[name] for name in self.outer_axes]
@@ -143,7 +144,7 @@ class Lattice:
             lams = values.pop("lam")
             gradients = mixed_velocity_gradients(lams)
         return case_frame(ids, case_values(self._params, self.dim, values), names, lams,
-                          gradients)
+                          gradients, self._material)
 
     def lattice_columns(self, case_ids) -> dict[str, np.ndarray]:
         """The refine columns (:data:`.schema.REFINE_COLUMNS`) of the given case ids, as int64."""

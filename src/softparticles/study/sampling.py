@@ -244,7 +244,8 @@ def _grid_cases(spec: dict, ids: np.ndarray) -> pd.DataFrame:
     values = {name: axis_values_at(params[name], index[i])
               for i, name in enumerate(sampled_axes(params, dim))}
     names, lams, gradients = FlowAxis(spec).entries(index[-1])
-    return case_frame(ids, case_values(params, dim, values), names, lams, gradients)
+    return case_frame(ids, case_values(params, dim, values), names, lams, gradients,
+                      spec["study"]["material"])
 
 
 # --- random and Sobol' ------------------------------------------------------------------------
@@ -354,22 +355,26 @@ def _drawn_cases(spec: dict, ids: np.ndarray, unit: np.ndarray) -> pd.DataFrame:
     if mixed.any():
         lams[mixed] = draw("lam")[mixed]
         gradients[mixed] = mixed_velocity_gradients(lams[mixed])
-    return case_frame(ids, values, names, lams, gradients)
+    return case_frame(ids, values, names, lams, gradients, spec["study"]["material"])
 
 
-def case_frame(ids, values: dict, flows, lams, gradients) -> pd.DataFrame:
+def case_frame(ids, values: dict, flows, lams, gradients,
+               material: str = "neo_hookean") -> pd.DataFrame:
     """Assemble the case table in the column order of CASE_COLUMNS (2-D defaults filled).
 
     ``values`` maps numeric axis names to per-case arrays (2-D: without the 3-D-only axes;
     with the ratio axes a study gives, which become columns after CASE_COLUMNS);
-    ``flows``, ``lams`` and ``gradients`` (3x3 each) are per case too.
+    ``flows``, ``lams`` and ``gradients`` (3x3 each) are per case too; ``material`` is the
+    study's (``study.material``).
     """
     m = len(ids)
     columns = {"case_id": np.asarray(ids, dtype=np.int64)}
-    for name in ("G", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg", "psi0_deg"):
-        default = np.nan if name == "aspect_c" else 0.0  # absent only in 2-D
+    defaults = {"viscosity_ratio": 0.0, "Jm": np.inf, "aspect_c": np.nan}  # aspect_c: 2-D
+    for name in ("G", "viscosity_ratio", "Jm", "aspect_b", "aspect_c", "theta0_deg",
+                 "phi0_deg", "psi0_deg"):
         columns[name] = np.asarray(values[name], dtype=float) if name in values else np.full(
-            m, default)
+            m, defaults.get(name, 0.0))
+    columns["material"] = pd.array(np.full(m, material, dtype=object), dtype="string")
     columns["flow"] = pd.array(np.asarray(flows, dtype=object), dtype="string")
     columns["lam"] = np.asarray(lams, dtype=float)
     gradients = np.asarray(gradients, dtype=float).reshape(m, 3, 3)

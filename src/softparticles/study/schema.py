@@ -13,9 +13,19 @@ rate: the shear rate gamma-dot of simple shear, the extension rate of an extensi
 times (``t_stop``, ``period``, ...) are in ``1/rate`` and rates (``L0_ij``,
 ``log_aspect_rate``) in ``rate``, ``rad*rate`` for ``theta_rate``; ``G = mu_f rate / eta_s``
 uses the same rate.
+
+Schema versions (:data:`SCHEMA_VERSION`, in every part and the manifest): 1, the seed's
+elastic particle; 2 adds the particle's constitution after ``G`` (:data:`ADDED_COLUMNS`:
+``viscosity_ratio``, ``material``, ``Jm``) and reports ``tau_*_final`` as the elastic stress
+(identical for the neo-Hookean material). A dataset of version 1 is read with its own columns
+(:func:`columns_of` with ``version=1``), and :func:`softparticles.study.load` adds the new ones
+with the value every one of its cases had (:data:`LEGACY_VALUES`: an elastic neo-Hookean
+particle).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pyarrow as pa
@@ -25,12 +35,17 @@ from ..codes import REGIME_LABELS, STATUS_LABELS, STEPPER_LABELS
 #: Every unit a column may have (see the module docstring).
 UNIT_NAMES = ("", "1", "deg", "rad", "1/rate", "rate", "rad*rate")
 #: Version of the part-file layout, stored in every part and the manifest.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 #: Input columns a case table must have (one row per case), with units.
 CASE_COLUMNS = (
     ("case_id", "int64", "", "stable index of the case in the study"),
     ("G", "float64", "1", "viscous/elastic stress ratio mu_f rate / eta_s, eq. (2.13)"),
+    ("viscosity_ratio", "float64", "1",
+     "Kelvin-Voigt viscosity ratio kappa: particle viscosity / fluid viscosity (0: elastic)"),
+    ("material", "string", "", "constitutive law: neo_hookean or gent (study.material)"),
+    ("Jm", "float64", "1",
+     "Gent extensibility, the limit of I1 - 3 (inf: no limit, the neo-Hookean solid)"),
     ("aspect_b", "float64", "1", "initial b/a (stress-free reference shape)"),
     ("aspect_c", "float64", "1", "initial c/a (NaN in 2-D)"),
     ("theta0_deg", "float64", "deg", "initial azimuth of axis a in the x1-x2 plane"),
@@ -80,7 +95,8 @@ SUMMARY_COLUMNS = (
     ("theta_final", "float64", "rad", "azimuth of axis a at t_stop (unwrapped)"),
     ("phi_final", "float64", "rad", "elevation of axis a at t_stop"),
     ("psi_final", "float64", "rad", "roll of b, c about a at t_stop"),
-    ("tau_aa_final", "float64", "1", "extra stress tau_aa in the particle axes at t_stop"),
+    ("tau_aa_final", "float64", "1",
+     "elastic extra stress tau_aa in the particle axes at t_stop"),
     ("tau_bb_final", "float64", "1", "tau_bb in the particle axes at t_stop"),
     ("tau_cc_final", "float64", "1", "tau_cc in the particle axes at t_stop (NaN in 2-D)"),
     ("tau_ab_final", "float64", "1", "tau_ab in the particle axes at t_stop"),
@@ -108,6 +124,11 @@ REFINE_COLUMNS = (
     ("refine_k", "int64", "", "node index along sampling.axes[2] on the finest lattice"),
 )
 COORDINATE_COLUMNS = tuple(name for name, *_ in REFINE_COLUMNS[1:])
+
+#: Case columns added in schema version 2 (the particle's constitution) ...
+ADDED_COLUMNS = {2: ("viscosity_ratio", "material", "Jm")}
+#: ... and the value they have for every case of a dataset written before them.
+LEGACY_VALUES = {"viscosity_ratio": 0.0, "material": "neo_hookean", "Jm": math.inf}
 
 CASE_NAMES = tuple(name for name, *_ in CASE_COLUMNS)
 COLUMNS = (*CASE_COLUMNS, *SUMMARY_COLUMNS)
@@ -146,29 +167,44 @@ def ratio_columns_of(spec: dict) -> tuple:
     return tuple(column for column in RATIO_COLUMNS if column[0] in spec["parameters"])
 
 
-def case_columns_of(spec: dict) -> tuple:
-    """Case column definitions of a study: :data:`CASE_COLUMNS`, plus its ratio columns."""
-    return (*CASE_COLUMNS, *ratio_columns_of(spec))
+def missing_columns(version: int) -> tuple[str, ...]:
+    """The case columns that parts of schema ``version`` lack (added in later versions)."""
+    return tuple(name for added, names in sorted(ADDED_COLUMNS.items()) if added > version
+                 for name in names)
 
 
-def columns_of(spec: dict) -> tuple:
+def _without(columns, version: int) -> tuple:
+    missing = missing_columns(version)
+    return tuple(column for column in columns if column[0] not in missing)
+
+
+def case_columns_of(spec: dict, version: int = SCHEMA_VERSION) -> tuple:
+    """Case column definitions of a study: :data:`CASE_COLUMNS`, plus its ratio columns.
+
+    ``version``: the schema version of the parts (an older one lacks the columns added since).
+    """
+    return _without((*CASE_COLUMNS, *ratio_columns_of(spec)), version)
+
+
+def columns_of(spec: dict, version: int = SCHEMA_VERSION) -> tuple:
     """Column definitions of a study's parts: :data:`COLUMNS`, or with its extra columns.
 
     The ratio columns follow the case columns, the refine columns the summary columns.
+    ``version``: the schema version of the parts (an older one lacks the columns added since).
     """
     extra, refine = ratio_columns_of(spec), refine_columns(spec) if is_refine(spec) else ()
-    if not extra and not refine:
+    if not extra and not refine and version == SCHEMA_VERSION:
         return COLUMNS
-    return (*CASE_COLUMNS, *extra, *SUMMARY_COLUMNS, *refine)
+    return _without((*CASE_COLUMNS, *extra, *SUMMARY_COLUMNS, *refine), version)
 
 
-def schema_of(spec: dict) -> pa.Schema:
+def schema_of(spec: dict, version: int = SCHEMA_VERSION) -> pa.Schema:
     """Arrow schema of a study's parts: :data:`SCHEMA`, or with its extra columns."""
-    columns = columns_of(spec)
+    columns = columns_of(spec, version)
     return SCHEMA if columns is COLUMNS else arrow_schema(columns)
 
 
-__all__ = ["CASE_COLUMNS", "COLUMNS", "DESCRIPTIONS", "RATIO_COLUMNS", "REFINE_COLUMNS",
-           "REGIME_LABELS",
+__all__ = ["ADDED_COLUMNS", "CASE_COLUMNS", "COLUMNS", "DESCRIPTIONS", "LEGACY_VALUES",
+           "RATIO_COLUMNS", "REFINE_COLUMNS", "REGIME_LABELS",
            "SCHEMA", "SCHEMA_VERSION", "STATUS_LABELS", "STEPPER_LABELS", "SUMMARY_COLUMNS",
-           "UNITS", "columns_of", "schema_of"]
+           "UNITS", "columns_of", "missing_columns", "schema_of"]

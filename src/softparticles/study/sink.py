@@ -75,6 +75,7 @@ from .sampling import Layout, layout
 from .schema import (
     COLUMNS,
     DESCRIPTIONS,
+    LEGACY_VALUES,
     NUMPY_TYPES,
     REGIME_LABELS,
     SCHEMA,
@@ -83,6 +84,7 @@ from .schema import (
     UNITS,
     arrow_schema,
     columns_of,
+    missing_columns,
     schema_of,
 )
 from .schema import is_refine as _is_refine
@@ -333,6 +335,13 @@ def check_target(out, spec: dict, overwrite: bool = False) -> str:
     keys = ("spec_hash", "schema_version", "method")
     if not _is_refine(spec):  # a refine study's sizes grow with its levels
         keys += ("n_cases", "chunk_size", "n_chunks")
+    if (old.get("spec_hash") == new["spec_hash"]
+            and old.get("schema_version", 1) != new["schema_version"]):
+        raise ValueError(
+            f"{out}: holds this study written with schema version "
+            f"{old.get('schema_version', 1)} (this version writes {SCHEMA_VERSION}: "
+            f"{_SCHEMA_CHANGES}); it still loads, but resuming would mix the two layouts. Use "
+            "--overwrite (overwrite=True) to recompute it, or choose another output directory")
     if all(old.get(key) == new[key] for key in keys):
         if old.get("engine_revision") != ENGINE_REVISION:
             raise _other_revision(out, old.get("engine_revision", "before 2"))
@@ -341,6 +350,10 @@ def check_target(out, spec: dict, overwrite: bool = False) -> str:
         f"{out}: holds a different study ({old.get('name')!r}, spec hash "
         f"{old.get('spec_hash')}; this spec has {new['spec_hash']}); use --overwrite "
         "(overwrite=True) to replace it, or choose another output directory")
+
+
+#: What the current schema version changed, for the message refusing to resume an older one.
+_SCHEMA_CHANGES = "the columns viscosity_ratio, material and Jm added"
 
 
 def _other_revision(out: Path, revision) -> ValueError:
@@ -530,14 +543,18 @@ def parquet_metadata(path):
         return None
 
 
-def part_footer(path, spec: dict):
-    """``(num_rows, key-value metadata as str)`` of a complete part of this spec, else None."""
+def part_footer(path, spec: dict, version: int = SCHEMA_VERSION):
+    """``(num_rows, key-value metadata as str)`` of a complete part of this spec, else None.
+
+    ``version``: the schema version the part should have (an older dataset's).
+    """
     meta = parquet_metadata(path)
     if meta is None:
         return None
     kv = {key.decode(): value.decode() for key, value in (meta.metadata or {}).items()}
     if (kv.get(f"{META_PREFIX}spec_hash") != spec_hash(spec)
-            or not meta.schema.to_arrow_schema().equals(schema_of(spec), check_metadata=False)):
+            or not meta.schema.to_arrow_schema().equals(schema_of(spec, version),
+                                                        check_metadata=False)):
         return None
     return meta.num_rows, kv
 
@@ -570,9 +587,9 @@ def _level_part_problem(path, spec: dict, level: int, chunk: int) -> str | None:
     return None
 
 
-def read_part(path, spec: dict, columns=None) -> pa.Table:
+def read_part(path, spec: dict, columns=None, version: int = SCHEMA_VERSION) -> pa.Table:
     """Read a part file whole, checking every page's checksum where the file has them."""
-    return pq.read_table(path, columns=columns, schema=schema_of(spec),
+    return pq.read_table(path, columns=columns, schema=schema_of(spec, version),
                          page_checksum_verification=True)
 
 
@@ -876,7 +893,10 @@ def load(path, columns=None) -> pd.DataFrame:
         ``schema.STATUS_LABELS``, ``flow`` a Categorical of the spec's flows. ``attrs`` holds
         ``units`` and ``descriptions`` (per column), ``spec`` (validated, defaults filled),
         ``spec_hash``, ``n_cases`` (of the whole study; of the levels planned so far for a
-        refine study, which also has the refine columns) and ``path``.
+        refine study, which also has the refine columns), ``path`` and ``schema_version``
+        (of the parts). A dataset of an older schema version gets the columns added since
+        with the value all its cases had (``schema.LEGACY_VALUES``: the elastic neo-Hookean
+        particle).
 
     Raises
     ------
@@ -892,6 +912,7 @@ def load(path, columns=None) -> pd.DataFrame:
     path = Path(path)
     info_ = study_manifest(path)
     spec = spec_from_json(json.dumps(info_["spec"]))
+    version = int(info_.get("schema_version", 1))
     names = schema_of(spec).names
     if columns is None:
         columns = list(names)
@@ -901,9 +922,16 @@ def load(path, columns=None) -> pd.DataFrame:
         if unknown:
             raise ValueError(f"columns: unknown column(s) {unknown}")
         columns = columns if "case_id" in columns else ["case_id", *columns]
-    table = _read(path, spec, columns)
+    stored = set(schema_of(spec, version).names)
+    table = _read(path, spec, [name for name in columns if name in stored], version)
     df = table.to_pandas(strings_to_categorical=True)
     df = df.sort_values("case_id", kind="stable", ignore_index=True)
+    for name in missing_columns(version):  # an older dataset: the values all its cases had
+        if name in columns:
+            value = LEGACY_VALUES[name]
+            df[name] = (pd.Series(value, index=df.index, dtype="category")
+                        if isinstance(value, str) else np.full(len(df), value))
+    df = df[columns]
     flows = [*spec["parameters"]["flow"]]
     if "velocity_gradient" in spec["parameters"]:
         flows.append("matrix")
@@ -914,7 +942,7 @@ def load(path, columns=None) -> pd.DataFrame:
     df.attrs = {"units": {name: UNITS[name] for name in df.columns},
                 "descriptions": {name: DESCRIPTIONS[name] for name in df.columns},
                 "spec": spec, "spec_hash": info_["spec_hash"], "n_cases": info_["n_cases"],
-                "path": str(path)}
+                "path": str(path), "schema_version": version}
     return df
 
 
@@ -930,8 +958,8 @@ def _parts_of(path: Path, spec: dict) -> list[Path]:
     return list(parts.values())
 
 
-def _read(path: Path, spec: dict, columns: list[str]) -> pa.Table:
-    return _read_files(_parts_of(path, spec), schema_of(spec), columns)
+def _read(path: Path, spec: dict, columns: list[str], version: int = SCHEMA_VERSION) -> pa.Table:
+    return _read_files(_parts_of(path, spec), schema_of(spec, version), columns)
 
 
 #: Reading part files checks the CRC of every data page (the parts carry them).
@@ -1007,7 +1035,8 @@ def info(path) -> dict:
     else:
         lay = _layout_of(info_)
         parts = {chunk: p for chunk, p in part_files(path).items() if chunk < lay.n_chunks}
-    regimes, status, rows = _label_counts(list(parts.values()), schema_of(spec))
+    regimes, status, rows = _label_counts(
+        list(parts.values()), schema_of(spec, int(info_.get("schema_version", 1))))
     cases_done = rows if _is_refine(spec) else sum(
         stop - start for start, stop in map(lay.bounds, parts))
     return {

@@ -14,9 +14,12 @@ are errors, so a typo is never silently ignored. This example is a valid study o
     dim = 2                       # required: 2 (elliptic cylinder) or 3 (ellipsoid)
     output = "studies/output/shear_2d_demo"   # relative to the current directory;
                                               # --out (out=) overrides it
+    material = "neo_hookean"      # "neo_hookean" (default) or "gent" (see "Particles")
 
     [parameters]                  # each axis: a number, a list, or a range table
     G = { log = [1e-2, 10.0], n = 40 }         # required; viscous/elastic stress ratio, > 0
+    viscosity_ratio = 0.0         # kappa >= 0: particle / fluid viscosity (default 0)
+    # Jm = [5.0, 20.0, inf]       # Gent extensibility > 0 or inf: with material "gent" only
     aspect_b = { linear = [0.1, 1.0], n = 30 } # initial b/a, > 0 (default 1), or instead:
     # a_over_b = { log = [1.0, 10.0], n = 30 } # initial a/b >= 1 (see "Shapes" below)
     aspect_c = 1.0                # initial c/a, > 0 (3-D only; default 1); "aspect_b": c = b
@@ -121,13 +124,37 @@ A grid therefore never repeats a case: a shear case is not multiplied by the lam
 For random/sobol, a case first picks one of the names or matrices uniformly, and a mixed case
 then draws its lam.
 
+Particles
+~~~~~~~~~
+The particle is the seed paper's elastic, neo-Hookean solid unless the study says otherwise:
+
+* ``parameters.viscosity_ratio`` (kappa >= 0, default 0) gives it a solid viscosity: a
+  Kelvin-Voigt particle whose stress is ``-p I + 2 kappa D + tau_e``, kappa the ratio of its
+  viscosity to the fluid's (``softparticles.simulate(viscosity_ratio=...)``). A log range
+  needs ``low > 0``: ``{ log = [1e-2, 1e2], n = 41 }``.
+* ``study.material = "gent"`` makes the elasticity finitely extensible (Gent's law, the
+  neo-Hookean stress times ``Jm / (Jm - (I1 - 3))``), and then ``parameters.Jm`` is required:
+  the extensibility, > 0, or ``inf`` for no limit (the neo-Hookean solid; TOML ``inf``, JSON
+  ``"inf"``). Range tables need finite bounds; list ``inf`` as a value (``Jm = [5.0, 50.0,
+  inf]``). The default material ``"neo_hookean"`` takes no ``Jm`` other than ``inf``.
+
+Every case has the columns ``viscosity_ratio``, ``material`` and ``Jm`` (``inf`` for the
+neo-Hookean material), after ``G``; ``tau_*_final`` is the elastic stress. A case that
+reaches the extensibility limit ends with ``status = "extensibility_limit"`` (regime
+``failed``), one whose polarization (3.19) becomes singular (a degenerate shape) with
+``"singular_polarization"``. ``viscosity_ratio`` and ``Jm`` are axes like the others (grid
+order below; refinable) and come after ``G`` in the grid order; a study that leaves them at
+their defaults has the same cases, ids and spec hash as before they existed. Datasets written
+before them (schema version 1) still load, with ``viscosity_ratio = 0``, ``material =
+"neo_hookean"`` and ``Jm = inf`` filled in.
+
 Sampling and case order
 ~~~~~~~~~~~~~~~~~~~~~~~
-``grid`` is the cartesian product of the axes in the fixed order ``G, aspect_b, aspect_c,
-theta0_deg, phi0_deg, psi0_deg, flow axis`` (the 3-D-only axes are left out in 2-D), and
-``case_id`` is the row-major index, so the flow axis varies fastest and ``G`` slowest.
-``random`` and ``sobol`` give ``n`` cases whose values depend only on ``(seed, case_id)``:
-random uniforms come in blocks of 65536 cases from
+``grid`` is the cartesian product of the axes in the fixed order ``G, viscosity_ratio, Jm,
+aspect_b, aspect_c, theta0_deg, phi0_deg, psi0_deg, flow axis`` (the 3-D-only axes are left
+out in 2-D), and ``case_id`` is the row-major index, so the flow axis varies fastest and
+``G`` slowest. ``random`` and ``sobol`` give ``n`` cases whose values depend only on
+``(seed, case_id)``: random uniforms come in blocks of 65536 cases from
 ``numpy.random.default_rng(numpy.random.SeedSequence([seed, block]))``, Sobol' points from
 ``scipy.stats.qmc.Sobol(d, scramble=True, rng=numpy.random.default_rng(seed))``
 fast-forwarded to the first case of the chunk (at most 2**30 cases). Each varied axis (a
@@ -223,6 +250,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import checks
+from ..codes import MATERIAL_LABELS
 from ..flows import check_velocity_gradient, resolve_flow
 from ..settings import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS, stiff_threshold
 from ..settings import METHODS as STEPPER_METHODS
@@ -249,8 +277,9 @@ REFINE_MAX_POINTS = 2**20 + 1
 REFINE_MAX_COARSE = 2**22
 #: Numeric parameter axes in grid order (the flow axis follows them).
 NUMERIC_AXES = {
-    2: ("G", "aspect_b", "theta0_deg"),
-    3: ("G", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg", "psi0_deg"),
+    2: ("G", "viscosity_ratio", "Jm", "aspect_b", "theta0_deg"),
+    3: ("G", "viscosity_ratio", "Jm", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg",
+        "psi0_deg"),
 }
 #: Axes given as the ratio users quote, a/b (or a/c) >= 1, in place of the axis ``aspect_b``
 #: = b/a (``aspect_c`` = c/a) that is its reciprocal; the case table then has both columns.
@@ -258,10 +287,12 @@ RATIO_AXES = {"a_over_b": "aspect_b", "a_over_c": "aspect_c"}
 #: Axes that may be tied to another of their group (``aspect_c = "aspect_b"``): a tied axis
 #: takes that axis's value in every case instead of being an axis of its own.
 TIE_GROUPS = (("aspect_b", "aspect_c"), ("theta0_deg", "phi0_deg", "psi0_deg"))
-PARAMETER_KEYS = ("G", "aspect_b", "aspect_c", "a_over_b", "a_over_c", "theta0_deg",
-                  "phi0_deg", "psi0_deg", "flow", "lam", "velocity_gradient")
-AXIS_DEFAULTS = {"aspect_b": 1.0, "aspect_c": 1.0, "theta0_deg": 0.0, "phi0_deg": 0.0,
-                 "psi0_deg": 0.0}
+PARAMETER_KEYS = ("G", "viscosity_ratio", "Jm", "aspect_b", "aspect_c", "a_over_b", "a_over_c",
+                  "theta0_deg", "phi0_deg", "psi0_deg", "flow", "lam", "velocity_gradient")
+AXIS_DEFAULTS = {"viscosity_ratio": 0.0, "Jm": math.inf, "aspect_b": 1.0, "aspect_c": 1.0,
+                 "theta0_deg": 0.0, "phi0_deg": 0.0, "psi0_deg": 0.0}
+#: ``study.material`` by default: the seed paper's particle.
+DEFAULT_MATERIAL = "neo_hookean"
 #: What a 2-D study lacks, for the error message when a 3-D-only axis is set.
 _NOT_IN_2D = {"aspect_c": "c axis (set it to 1 or remove it)",
               "phi0_deg": "out-of-plane angle (set it to 0 or remove it)",
@@ -312,7 +343,8 @@ def _ratio(value, name: str) -> float:
     return out
 
 
-AXIS_RULES = {"G": _positive, "aspect_b": _positive, "aspect_c": _positive,
+AXIS_RULES = {"G": _positive, "viscosity_ratio": checks.viscosity_ratio,
+              "Jm": checks.extensibility, "aspect_b": _positive, "aspect_c": _positive,
               "a_over_b": _ratio, "a_over_c": _ratio, "theta0_deg": _finite,
               "phi0_deg": _finite, "psi0_deg": _finite, "lam": _lam}
 INTEGRATION_RULES = {"t_end": _positive, "rtol": checks.relative_tolerance, "atol": _positive,
@@ -347,7 +379,7 @@ def _check_keys(table: Mapping, allowed, prefix: str) -> None:
 def _study(raw) -> dict:
     if raw is None:
         raise ValueError("study: missing section; it needs name and dim")
-    _check_keys(raw, ("name", "dim", "output"), "study")
+    _check_keys(raw, ("name", "dim", "output", "material"), "study")
     name = raw.get("name")
     if not isinstance(name, str) or not name.strip():
         raise ValueError(f"study.name: expected a non-empty string, got {name!r}")
@@ -359,7 +391,10 @@ def _study(raw) -> dict:
     output = raw.get("output")
     if output is not None and (not isinstance(output, (str, os.PathLike)) or not str(output)):
         raise ValueError(f"study.output: expected a directory path, got {output!r}")
-    return {"name": name, "dim": int(dim), "output": None if output is None else str(output)}
+    material = checks.choice(raw.get("material", DEFAULT_MATERIAL), "study.material",
+                             MATERIAL_LABELS)
+    return {"name": name, "dim": int(dim), "output": None if output is None else str(output),
+            "material": material}
 
 
 def _sampling(raw: Mapping, dim: int) -> dict:
@@ -512,6 +547,9 @@ def _range(raw: Mapping, field: str, method: str, rule) -> dict:
     if not isinstance(bounds, (list, tuple)) or len(bounds) != 2:
         raise ValueError(f"{field}.{kind}: expected [low, high], got {bounds!r}")
     low, high = (rule(bound, f"{field}.{kind}") for bound in bounds)
+    if not (math.isfinite(low) and math.isfinite(high)):
+        raise ValueError(f"{field}.{kind}: range bounds must be finite, got [{low}, {high}]; "
+                         "list an infinite value instead (e.g. [5.0, 50.0, inf])")
     if not low < high:
         raise ValueError(f"{field}.{kind}: expected low < high, got [{low}, {high}]")
     if kind == "log" and low <= 0.0:
@@ -580,12 +618,15 @@ def _flow_axis(raw: Mapping, dim: int, method: str) -> dict:
     return out
 
 
-def _parameters(raw, dim: int, method: str) -> dict:
+def _parameters(raw, dim: int, method: str, material: str = DEFAULT_MATERIAL) -> dict:
     if raw is None:
         raise ValueError("parameters: missing section; parameters.G is required")
     _check_keys(raw, PARAMETER_KEYS, "parameters")
     if "G" not in raw:
         raise ValueError("parameters.G: required (viscous/elastic stress ratio, > 0)")
+    if material == "gent" and "Jm" not in raw:
+        raise ValueError("parameters.Jm: required by study.material = 'gent' (its "
+                         "extensibility, the limit of I1 - 3: > 0, or inf for none)")
     if dim == 2:
         for name, missing in _NOT_IN_2D.items():
             field = f"parameters.{name}"
@@ -608,6 +649,10 @@ def _parameters(raw, dim: int, method: str) -> dict:
             out[name] = _tie(name, value, raw, dim)
         else:
             out[name] = _axis(value, f"parameters.{name}", method, AXIS_RULES[name])
+    if material != "gent" and out["Jm"] != [math.inf]:
+        raise ValueError(f"parameters.Jm: only study.material = 'gent' has an extensibility; "
+                         f"the {material} solid has none (set study.material = 'gent', or "
+                         "remove parameters.Jm)")
     out.update(_flow_axis(raw, dim, method))
     return out
 
@@ -778,7 +823,8 @@ def validate(raw: Mapping) -> dict:
             raise ValueError(f"{name}: expected a table [{name}], got {section!r}")
     study = _study(raw.get("study"))
     sampling = _sampling(raw.get("sampling", {}), study["dim"])
-    parameters = _parameters(raw.get("parameters"), study["dim"], sampling["method"])
+    parameters = _parameters(raw.get("parameters"), study["dim"], sampling["method"],
+                             study["material"])
     if sampling["method"] == "refine":
         _check_refined_axes(sampling, parameters, study["dim"])
     elif sampling["method"] == "grid":
@@ -844,10 +890,19 @@ def resolve_output(spec: dict, out=None) -> Path:
 def canonical(spec: dict) -> dict:
     """The part of a validated spec that determines the dataset.
 
-    All but ``study.output`` and the ``[plot]`` section, which do not change the results.
+    All but ``study.output`` and the ``[plot]`` section, which do not change the results, and
+    the particle's constitution where it is the seed paper's (``study.material``
+    neo-Hookean, ``parameters.viscosity_ratio = [0]``, ``parameters.Jm = [inf]``): a study
+    that does not use them keeps the canonical form, and the hash, it had before they existed.
     """
     out = {section: dict(table) for section, table in spec.items() if section != "plot"}
     del out["study"]["output"]
+    if out["study"].get("material") == DEFAULT_MATERIAL:
+        del out["study"]["material"]
+        if out["parameters"].get("Jm") == [math.inf]:
+            del out["parameters"]["Jm"]
+    if out["parameters"].get("viscosity_ratio") == [0.0]:
+        del out["parameters"]["viscosity_ratio"]
     return out
 
 
@@ -919,8 +974,12 @@ def describe(spec: dict) -> list[tuple[str, str]]:
     else:
         how = f"{method}, {sampling['n']:,} cases, seed {sampling['seed']}"
     lines = [("study", f"{study['name']} ({study['dim']}-D)"), ("sampling", how)]
+    if study.get("material", DEFAULT_MATERIAL) != DEFAULT_MATERIAL:
+        lines.append(("material", study["material"]))
     for name in (*NUMERIC_AXES[study["dim"]], "lam"):
         ratio = _RATIO_OF.get(name)
+        if params.get(name) == [AXIS_DEFAULTS.get(name)] and name in ("viscosity_ratio", "Jm"):
+            continue  # the seed paper's particle: not worth a line
         if ratio in params:
             lines.append((ratio, _describe_axis(params[ratio], method, ratio in refined)
                           + f" ({name} = 1/{ratio})"))

@@ -19,7 +19,7 @@ import pyarrow as pa
 from . import sink
 from .refine import Refinement
 from .sampling import Layout, layout_of
-from .schema import is_refine
+from .schema import SCHEMA_VERSION, is_refine
 from .spec import spec_from_json
 
 
@@ -146,12 +146,16 @@ def _other_files(path: Path, problems: list, notes: list) -> None:
                                     "or start its name with '_'"))
 
 
-def _check_part(path: Path, spec: dict, records: dict, revision) -> tuple[str | None, object]:
-    """``(problem, case ids)`` of a part read whole: checksum, page CRCs, schema, revision."""
+def _check_part(path: Path, spec: dict, records: dict, revision,
+                version: int = SCHEMA_VERSION) -> tuple[str | None, object]:
+    """``(problem, case ids)`` of a part read whole: checksum, page CRCs, schema, revision.
+
+    ``version`` is the dataset's schema version (the manifest's).
+    """
     record = records.get(path.name)
     if record is not None and not sink.matches_record(path, record):
         return "its bytes differ from the checksum recorded when it was written", None
-    footer = sink.part_footer(path, spec)
+    footer = sink.part_footer(path, spec, version)
     if footer is None:
         return ("not a readable Parquet file (no valid footer)" if sink.parquet_metadata(path)
                 is None else "belongs to another study or schema"), None
@@ -160,7 +164,7 @@ def _check_part(path: Path, spec: dict, records: dict, revision) -> tuple[str | 
         return (f"written by engine revision {part_revision}, the manifest's is "
                 f"{revision}"), None
     try:  # every column: each data page's CRC is checked as it is read
-        ids = sink.read_part(path, spec).column("case_id").to_numpy()
+        ids = sink.read_part(path, spec, version=version).column("case_id").to_numpy()
     except (OSError, pa.ArrowException) as exc:
         return f"its data cannot be read ({exc})", None
     return None, ids
@@ -176,7 +180,8 @@ def _verify_chunks(path: Path, spec: dict, content: dict, problems: list, notes:
             problems.append(Problem(part.name, f"chunk {chunk} is beyond the study's "
                                     f"{lay.n_chunks} chunks"))
             continue
-        problem, ids = _check_part(part, spec, records, revision)
+        problem, ids = _check_part(part, spec, records, revision,
+                                   content.get("schema_version", SCHEMA_VERSION))
         start, stop = lay.bounds(chunk)
         if problem is None and not np.array_equal(ids, np.arange(start, stop)):
             problem = (f"holds {len(ids)} rows with other case ids than chunk {chunk}'s "
@@ -202,7 +207,8 @@ def _verify_levels(path: Path, spec: dict, content: dict, problems: list, notes:
     parts = sink.level_part_files(path)
     ids_by_level, verified, cases = {}, 0, 0
     for (level, _), part in parts.items():
-        problem, ids = _check_part(part, spec, records, revision)
+        problem, ids = _check_part(part, spec, records, revision,
+                                   content.get("schema_version", SCHEMA_VERSION))
         if problem is None and len(ids) and not np.all(np.diff(ids) > 0):
             problem = "its case ids are not strictly increasing"
         if problem is not None:
