@@ -104,10 +104,11 @@ def figure(df, curves):
         ax.set_xlabel("G")
     ax_a.text(g_fold * 1.08, 0.97, f"neo-Hookean fold\nG = {g_fold:.4f}", va="top",
               transform=ax_a.get_xaxis_transform(), fontsize=8, color="0.3")
-    from matplotlib.ticker import NullFormatter, ScalarFormatter
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
     for ax in (ax_a, ax_v):
         ax.set_yscale("log")
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
         ax.yaxis.set_major_formatter(ScalarFormatter())
         ax.yaxis.set_minor_formatter(NullFormatter())
     ax_a.set_ylabel("steady stretch a (semi-axis along the extension)")

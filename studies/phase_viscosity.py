@@ -4,7 +4,8 @@
 axis along the flow (in the shear plane); G log-spaced in [1e-2, 10] x viscosity ratio kappa
 log-spaced in [1e-2, 1e2], 64 x 64 x 3 = 12,288 cases, t_end 400 (``--quick``: 6 x 5 x 3,
 t_end 120). Maps of the regime and of the window-averaged intrinsic viscosity mu' over the
-(G, kappa) plane, one panel per initial shape.
+(G, kappa) plane, one panel per initial shape (mu' only where the particle is steady,
+trembling or tumbling, its colours saturating at +-4).
 
 What it shows, and what it is checked against (``summary.md``):
 
@@ -17,8 +18,9 @@ What it shows, and what it is checked against (``summary.md``):
   "undetermined").
 * The prolate spheroids tumble at small G and tremble at larger G; a more viscous particle
   deforms more slowly, so tumbling reaches to larger G as kappa grows, and at large kappa the
-  particle tumbles at every G with Jeffery's period 2 pi (r + 1/r): the tumbling periods at
-  the largest kappa are compared with it.
+  particle tumbles at every G near Jeffery's period 2 pi (r + 1/r): the tumbling periods at
+  the largest kappa are compared with it (kappa = 100 is not rigid: the period follows the
+  mean shape, within a few per cent of Jeffery's at small G).
 
 Run: ``python studies/phase_viscosity.py [--quick] [--out DIR] [--threads N] [--overwrite]``.
 """
@@ -35,6 +37,8 @@ import _common  # sibling module of the study scripts
 
 NAME = "phase_viscosity"
 SHAPES = (1.0, 2.0, 4.0)  # initial a/b = a/c
+#: The colours of the mu' map saturate at +-MU_CLIP.
+MU_CLIP = 4.0
 
 
 def spec(quick: bool) -> dict:
@@ -56,6 +60,19 @@ def spec(quick: bool) -> dict:
     }
 
 
+def settled_mu(df):
+    """``df`` with mu'_mean NaN (grey) where it is no property of the flow.
+
+    Cells that stretch without bound or are still undetermined at t_end have a window mean of
+    a transient (down to about -70); masking them keeps the colour scale on the steady and
+    periodic states.
+    """
+    out = df.copy()
+    out.loc[~out["regime"].isin(["steady", "trembling", "tumbling"]), "mu_int_mean"] = math.nan
+    out["mu_int_mean"] = out["mu_int_mean"].clip(-MU_CLIP, MU_CLIP)
+    return out
+
+
 def roscoe_check(df, every: int = 4) -> tuple[int, float]:
     """Largest |mu'_window - mu'_Roscoe| over the sphere's steady cells (a sub-grid of them)."""
     from softparticles import roscoe_steady_state
@@ -69,6 +86,17 @@ def roscoe_check(df, every: int = 4) -> tuple[int, float]:
         ref = roscoe_steady_state(row.G, viscosity_ratio=row.viscosity_ratio)
         worst = max(worst, abs(row.mu_int_mean - ref.mu_int))
     return len(picked), worst
+
+
+def swinging_line(df) -> str:
+    """The sphere's 'trembling' cells: their amplitude ratio (< 1: a swinging that decays)."""
+    part = df[(df["a_over_b"] == 1.0) & (df["regime"] == "trembling")]
+    if part.empty:
+        return "- sphere: no trembling cells"
+    return (f"- sphere, {len(part)} trembling cells (kappa >= {part['viscosity_ratio'].min():.3g})"
+            f": amplitude ratio over the window {part['amp_ratio'].min():.2f} to "
+            f"{part['amp_ratio'].max():.2f}, median {part['amp_ratio'].median():.2f} (< 1: the "
+            "swinging decays towards the steady state)")
 
 
 def jeffery_check(df) -> list[str]:
@@ -96,9 +124,13 @@ def main(argv=None) -> int:
     args = _common.parse_args(NAME, __doc__.splitlines()[0], argv)
     args.out.mkdir(parents=True, exist_ok=True)
     df, seconds = _common.run(spec(args.quick), args.out, args)
-    for column, name in (("regime", "regime.png"), ("mu_int_mean", "mu_int.png")):
-        fig = phase_diagram(df, "G", "viscosity_ratio", color=column, facet="a_over_b")
-        _common.save(fig, args.out, name)
+    fig = phase_diagram(df, "G", "viscosity_ratio", color="regime", facet="a_over_b")
+    _common.save(fig, args.out, "regime.png")
+    fig = phase_diagram(settled_mu(df), "G", "viscosity_ratio", color="mu_int_mean",
+                        facet="a_over_b")
+    fig.text(0.01, 0.97, f"colours saturate at |mu'| = {MU_CLIP:g}; grey: stretching or "
+             "undetermined at t_end", fontsize=8, color="0.3", va="top")
+    _common.save(fig, args.out, "mu_int.png")
     counts = df.groupby(["a_over_b", "regime"], observed=True).size().unstack(fill_value=0)
     n_checked, worst = roscoe_check(df, every=1 if args.quick else 4)
     _common.summary(args.out, [
@@ -106,6 +138,7 @@ def main(argv=None) -> int:
         "re-run)", "", _common.markdown_table(counts), "",
         f"- sphere, steady cells: window mean mu' against Roscoe with solid viscosity on "
         f"{n_checked} cells: largest difference {worst:.1e}",
+        swinging_line(df),
         *jeffery_check(df),
     ])
     return 0

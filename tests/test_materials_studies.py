@@ -201,9 +201,10 @@ def test_phase_viscosity_quick_shows_steady_spheres_and_jeffery_tumbling(viscosi
         ref = sp.roscoe_steady_state(row.G, viscosity_ratio=row.viscosity_ratio)
         assert row.mu_int_mean == pytest.approx(ref.mu_int, abs=1e-5)
     # The most viscous prolate spheroids tumble at every G, near Jeffery's period: kappa = 100
-    # is not rigid (while kappa G is small the shape departs from the initial one by O(G)), so
-    # the period is a few per cent above Jeffery's and approaches it as G falls. (Jeffery's
-    # period to 1e-4 at kappa = 1e6: tests/test_materials.py.)
+    # is not rigid (at small G the shape oscillates about the initial one by about G), so at
+    # G < 0.1 the period is a few per cent above Jeffery's and approaches it as G falls
+    # (simulate gives the same 15.886 for a/b = 2, G = 0.01; Jeffery's period to 1e-4 at
+    # kappa = 1e6: tests/test_materials.py).
     for r in (2.0, 4.0):
         rigid = df[(df.a_over_b == r) & (df.viscosity_ratio == df.viscosity_ratio.max())]
         assert (rigid.regime == "tumbling").all()
