@@ -13,7 +13,8 @@ checkouts), and, with this checkout only, ``gent_inf`` (Gent with Jm = inf: the 
 ratio log-uniform in [1e-2, 1e2] per case), ``gent`` (Jm log-uniform in [5, 50]) and
 ``kappa_gent`` (both). The physics of the last three differs (other regimes, other stiffness),
 so their cases/s are not comparable with ``neo``'s: nanoseconds per right-hand-side evaluation
-are (wall time x threads / RHS evaluations).
+are (CPU time of the process / RHS evaluations; CPU time, unlike wall time, does not count
+the time other jobs hold the cores).
 
 Prints a Markdown table (median and range over the pairs) and writes it to ``--out``.
 """
@@ -103,10 +104,12 @@ def worker(particle: str, dims, threads: int) -> dict:
             return _run_direct(dim, part, particle, integration, classification, threads)
 
         run(cases.iloc[:4])  # compile or load the kernels
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         result = run(cases)
         wall = time.perf_counter() - start
-        out[f"W{dim}"] = {"wall": wall, "cases": len(cases), "rhs": int(result["n_rhs"].sum()),
+        cpu = time.process_time() - cpu_start
+        out[f"W{dim}"] = {"wall": wall, "cpu": cpu, "cases": len(cases),
+                          "rhs": int(result["n_rhs"].sum()),
                           "regimes": result["regime"].value_counts().to_dict(),
                           "failed": int((result["status"] != "ok").sum())}
     return out
@@ -156,24 +159,29 @@ def main(argv=None) -> int:
             print(f"pair {k + 1}: {key[0]} {key[1]}: {walls}", flush=True)
     lines = [
         "| checkout | particle | workload | cases | wall s, median [min, max] | cases/s | "
-        "RHS/case | ns/RHS, median [min, max] | vs reference neo (wall) | failed | regimes |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "RHS/case | CPU ns/RHS, median [min, max] | vs reference neo (CPU) | "
+        "vs this checkout's neo (CPU ns/RHS) | failed | regimes |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    ref_wall = {w: statistics.median(r[w]["wall"] for r in runs[("ref", "neo")])
-                for w in runs[("ref", "neo")][0]}
+    ref_cpu = {w: statistics.median(r[w]["cpu"] for r in runs[("ref", "neo")])
+               for w in runs[("ref", "neo")][0]}
+    neo_ns = {w: statistics.median(r[w]["cpu"] / r[w]["rhs"] * 1e9 for r in runs[("new", "neo")])
+              for w in runs[("ref", "neo")][0]} if ("new", "neo") in runs else {}
     for (tree, particle), results in runs.items():
         for w in results[0]:
             walls = [r[w]["wall"] for r in results]
             rhs = results[0][w]["rhs"]
             cases = results[0][w]["cases"]
-            ns = [r[w]["wall"] * args.threads / r[w]["rhs"] * 1e9 for r in results]
+            ns = [r[w]["cpu"] / r[w]["rhs"] * 1e9 for r in results]
             mw, lo, hi = _stats(walls)
             mn, nlo, nhi = _stats(ns)
+            mc = statistics.median(r[w]["cpu"] for r in results)
+            vs_neo = f"{mn / neo_ns[w]:.3f}" if w in neo_ns else ""
             regimes = ", ".join(f"{k} {v}" for k, v in sorted(results[0][w]["regimes"].items()))
             lines.append(
                 f"| {tree} | {particle} | {w} | {cases} | {mw:.2f} [{lo:.2f}, {hi:.2f}] | "
                 f"{cases / mw:.0f} | {rhs / cases:.0f} | {mn:.0f} [{nlo:.0f}, {nhi:.0f}] | "
-                f"{mw / ref_wall[w]:.3f} | {results[0][w]['failed']} | {regimes} |")
+                f"{mc / ref_cpu[w]:.3f} | {vs_neo} | {results[0][w]['failed']} | {regimes} |")
     header = [
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
         f"{started}; 1-min load average {load_start:.2f} at the start, "
