@@ -256,8 +256,10 @@ def test_the_batch_engine_reports_the_limits():
 
 
 def test_a_singular_polarization_ends_with_that_status():
+    # (max_aspect = inf: by default simulate stops the stretching particle at a/b = 1e4.)
     with pytest.warns(UserWarning, match="singular_polarization"):
-        df = simulate(10.0, dim=2, flow="planar_extension", t_end=40.0, n_out=41)
+        df = simulate(10.0, dim=2, flow="planar_extension", t_end=40.0, n_out=41,
+                      max_aspect=math.inf)
     assert df.attrs["status"] == "singular_polarization"
     assert df.omega1.iloc[-1] < 1e-15
     assert np.all(np.isfinite(df[["a", "b", "tau_11", "tau_22", "Xi_11", "N1"]].to_numpy()))
@@ -495,8 +497,10 @@ def test_gent_uniaxial_extension_integrates_to_its_steady_state():
     # The neo-Hookean particle at the same G stretches without bound.
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        neo = simulate(G, flow="uniaxial_extension", t_end=12.0, n_out=2).iloc[-1]
-    assert neo.omega1 < 1e-4
+        neo = simulate(G, flow="uniaxial_extension", t_end=12.0, n_out=2, max_aspect=math.inf)
+        stopped = simulate(G, flow="uniaxial_extension", t_end=12.0, n_out=2)
+    assert neo.omega1.iloc[-1] < 1e-4
+    assert stopped.attrs["status"] == "max_aspect"  # a/c beyond 1e4 before t = 12
 
 
 def test_neutral_G_with_solid_viscosity_moves_up():

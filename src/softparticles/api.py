@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from . import checks
-from .codes import STATUS_LABELS, model_code
+from .codes import STATUS_BUDGET, STATUS_LABELS, STATUS_MAX_ASPECT, STATUS_OK, model_code
 from .compilation import announce, compiling_message, trajectory_kernel_state
 from .flows import resolve_flow
 from .settings import METHODS, STEPPER_LABELS, stepper_codes, stiff_threshold, stiffness_G
@@ -84,6 +84,8 @@ def simulate(
     tau0=None,
     h_max=math.inf,
     max_steps=2_000_000,
+    max_aspect=1e4,
+    max_cpu_seconds=math.inf,
     shape_tensors="closed_form",
     method="auto",
     stiff_below_G=None,
@@ -125,7 +127,8 @@ def simulate(
     n_out : int
         Number of output times when ``t_eval`` is not given.
     rtol, atol : float
-        Tolerances of the Dormand-Prince 5(4) error control.
+        Relative and absolute tolerances of the stepper's error control (the stepper is chosen
+        by ``method``).
     dim : int
         3 for an ellipsoid, 2 for an elliptic cylinder in the x1-x2 plane.
     tau0 : array_like, optional
@@ -138,6 +141,12 @@ def simulate(
         Largest step.
     max_steps : int
         Budget of attempted steps.
+    max_aspect : float
+        The integration stops (status ``"max_aspect"``) once the aspect ratio a_max/a_min
+        exceeds this, > 1: the particle is stretching without bound, as a study classifies it.
+        ``math.inf`` follows it as far as the steps allow.
+    max_cpu_seconds : float
+        CPU-time budget (status ``"budget"`` when it runs out); ``math.inf``: none.
     shape_tensors : str
         ``"closed_form"`` (Carlson integrals) or ``"quadrature"`` (eq. 3.17 on the sphere,
         slow, for cross-checks; 3-D only).
@@ -148,9 +157,9 @@ def simulate(
         the same rule as the batch engine.
     stiff_below_G : float, optional
         Threshold of ``"auto"``; by default ``softparticles.settings.STIFF_BELOW_G[dim]`` (0.01
-        in 2-D, 0.003 in 3-D: the measured break-even of RODAS4 and DOP853). With a viscosity
-        ratio kappa it is compared with ``G (1 + 2 kappa / 3)`` (3-D) or ``G (1 + kappa)``
-        (2-D): the particle's viscosity slows the stiff stress relaxation
+        in 2-D, 0.003 in 3-D: about where RODAS4 and DOP853 break even at rtol 1e-6). With a
+        viscosity ratio kappa it is compared with ``G (1 + 2 kappa / 3)`` (3-D) or
+        ``G (1 + kappa)`` (2-D): the particle's viscosity slows the stiff stress relaxation
         (``settings.stiffness_G``).
     viscosity_ratio : float
         kappa >= 0, the particle's (Kelvin-Voigt) viscosity over the fluid's; 0 (default) is
@@ -168,13 +177,12 @@ def simulate(
     Returns
     -------
     pandas.DataFrame
-        One row per output time; columns documented in the README ("Output columns"); the
-        ``tau_*`` columns are the elastic stress ``tau_e`` and the ``Xi_*`` columns
-        ``tau_e + 2 (kappa - 1) D^p``. ``attrs`` holds ``status`` (``codes.STATUS``: ``ok``,
-        ``max_steps``, ``step_underflow``, ``non_finite``, ``extensibility_limit``,
-        ``singular_polarization``), ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
-        ``velocity_gradient``, ``method`` (the stepper used), ``viscosity_ratio``,
-        ``material`` and ``Jm`` (None for the neo-Hookean material).
+        One row per output time; the columns are documented in ``docs/python-api.md``
+        ("Trajectory columns"); the ``tau_*`` columns are the elastic stress ``tau_e`` and the
+        ``Xi_*`` columns ``tau_e + 2 (kappa - 1) D^p``.
+        ``attrs`` holds ``status`` (``codes.STATUS``), ``n_steps``, ``n_rejected``, ``n_rhs``,
+        ``G``, ``dim``, ``velocity_gradient``, ``method`` (the stepper used),
+        ``viscosity_ratio``, ``material`` and ``Jm`` (None for the neo-Hookean material).
     """
     # Every argument is checked before the kernels are imported or compiled, with the rules
     # (and messages) of the study spec's fields: softparticles.checks.
@@ -190,6 +198,8 @@ def simulate(
     atol = checks.positive_float(atol, "atol")
     h_max = checks.step_limit(h_max, "h_max")
     max_steps = checks.positive_int(max_steps, "max_steps")
+    max_aspect = checks.aspect_limit(max_aspect, "max_aspect")
+    max_cpu_seconds = checks.time_budget(max_cpu_seconds, "max_cpu_seconds")
     shape_tensors = checks.choice(shape_tensors, "shape_tensors", tuple(SHAPE_TENSOR_METHODS))
     if shape_tensors == "quadrature" and dim == 2:
         raise ValueError("shape_tensors: 'quadrature' integrates over the sphere and is 3-D "
@@ -237,7 +247,7 @@ def simulate(
     status = integrate_trajectory(
         model, stepper, pack_params(G, l0, kappa, jm), y0, np.ascontiguousarray(frame), mu0,
         t_out, rtol, atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out,
-        obs_out, stats,
+        obs_out, stats, max_aspect, max_cpu_seconds,
     )
     rows = int(stats[3]) - (1 if extra_row and stats[3] == m else 0)
     df = trajectory_frame(dim, t_out[:rows], y_out[:rows], frame_out[:rows], mu_out[:rows],
@@ -248,10 +258,15 @@ def simulate(
         n_rhs=int(stats[2]), G=G, dim=dim, velocity_gradient=l0.tolist(), method=method,
         viscosity_ratio=kappa, material=material, Jm=None if Jm is None else jm,
     )
-    if status != 0:
+    if status != STATUS_OK:
+        t_last = t_out[stats[3] - 1] if stats[3] else 0.0
+        why = {STATUS_MAX_ASPECT: f": the aspect ratio exceeded max_aspect = {max_aspect:g} "
+                                  "(the particle stretches without bound)",
+               STATUS_BUDGET: f": the CPU-time budget max_cpu_seconds = {max_cpu_seconds:g} "
+                              "ran out"}.get(status, "")
         warnings.warn(
-            f"integration stopped at t = {t_out[stats[3] - 1] if stats[3] else 0.0:.6g} "
-            f"with status {STATUS_LABELS[status]!r}; the trajectory is truncated",
+            f"integration stopped at t = {t_last:.6g} with status "
+            f"{STATUS_LABELS[status]!r}{why}; the trajectory is truncated",
             IntegrationWarning,
             stacklevel=2,
         )

@@ -52,7 +52,7 @@ examples:
   softparticles simulate --G 2 --flow uniaxial_extension --material gent --Jm 10"""
 
 _RUN_DESCRIPTION = """\
-Run a parameter study (a TOML study file, format in softparticles.study.spec) into a Parquet
+Run a parameter study (a TOML study file, format in docs/study-format.md) into a Parquet
 dataset, one part file per chunk of cases. A run interrupted (Ctrl-C, exit status 130) or
 killed resumes where it stopped when the same command is run again; a directory holding a
 different study is refused unless --overwrite is given. With a [plot] section, the phase
@@ -173,6 +173,11 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--max-steps", type=int, default=2_000_000,
                      help="budget of attempted steps; beyond it the integration stops with "
                      "status max_steps")
+    sim.add_argument("--max-aspect", type=float, default=1e4,
+                     help="stop with status max_aspect once a_max/a_min exceeds this (the "
+                     "particle stretches without bound); inf to follow it further")
+    sim.add_argument("--max-cpu-seconds", type=float, default=float("inf"),
+                     help="CPU-time budget; beyond it the integration stops with status budget")
     sim.add_argument("--viscosity-ratio", type=float, default=0.0, metavar="KAPPA",
                      help="the particle's (Kelvin-Voigt) viscosity over the fluid's, >= 0: 0 is "
                      "the seed paper's elastic particle, large values approach a rigid one")
@@ -292,7 +297,8 @@ def _simulate(args, parser) -> int:
                 lam=args.lam, axes=args.axes, orientation_deg=args.orientation,
                 t_end=args.t_end, t_eval=args.t_eval, n_out=args.n_out, rtol=args.rtol,
                 atol=args.atol, dim=args.dim, tau0=matrices.get("--tau0"), h_max=args.h_max,
-                max_steps=args.max_steps, shape_tensors=args.shape_tensors,
+                max_steps=args.max_steps, max_aspect=args.max_aspect,
+                max_cpu_seconds=args.max_cpu_seconds, shape_tensors=args.shape_tensors,
                 method=args.method, stiff_below_G=args.stiff_below_G,
                 viscosity_ratio=args.viscosity_ratio, material=args.material, Jm=args.Jm,
             )

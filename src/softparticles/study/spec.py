@@ -1,240 +1,15 @@
 """Study files: parse, validate, fill in defaults, canonical JSON and hash.
 
 A parameter study is one TOML file, or the equivalent nested ``dict`` passed to
-:func:`softparticles.run_study`. Run it with ``softparticles run STUDY.toml``.
+:func:`softparticles.run_study`; ``softparticles run STUDY.toml`` runs it. The format (every
+section, key, default and rule, sampling and case order, refinement, size limits) is
+documented in ``docs/study-format.md``, whose examples the test suite validates with
+:func:`read_spec`.
 
-Study file format
------------------
-Seven sections; only ``[study]`` and ``[parameters]`` are required. Unknown sections and keys
-are errors, so a typo is never silently ignored. This example is a valid study of 40 x 30 x 2 x 23
-= 55200 cases (flow axis: shear, 21 mixed, 1 matrix)::
-
-    [study]
-    name = "shear_2d_demo"        # required, any non-empty string
-    dim = 2                       # required: 2 (elliptic cylinder) or 3 (ellipsoid)
-    output = "studies/output/shear_2d_demo"   # relative to the current directory;
-                                              # --out (out=) overrides it
-    material = "neo_hookean"      # "neo_hookean" (default) or "gent" (see "Particles")
-
-    [parameters]                  # each axis: a number, a list, or a range table
-    G = { log = [1e-2, 10.0], n = 40 }         # required; viscous/elastic stress ratio, > 0
-    viscosity_ratio = 0.0         # kappa >= 0: particle / fluid viscosity (default 0)
-    # Jm = [5.0, 20.0, inf]       # Gent extensibility > 0 or inf: with material "gent" only
-    aspect_b = { linear = [0.1, 1.0], n = 30 } # initial b/a, > 0 (default 1), or instead:
-    # a_over_b = { log = [1.0, 10.0], n = 30 } # initial a/b >= 1 (see "Shapes" below)
-    aspect_c = 1.0                # initial c/a, > 0 (3-D only; default 1); "aspect_b": c = b
-    theta0_deg = [0.0, 45.0]      # initial azimuth of axis a in the x1-x2 plane (default 0)
-    phi0_deg = 0.0                # initial elevation of a towards x3 (3-D only; default 0)
-    psi0_deg = 0.0                # initial roll of b, c about a (3-D only; default 0)
-    flow = ["shear", "mixed"]     # names from softparticles.flows.FLOWS (default "shear")
-    lam = { linear = [-1.0, 1.0], n = 21 }   # flow type of "mixed", in [-1, 1] (mixed only)
-    velocity_gradient = [[[0, 1, 0], [0, 0, 0], [0, 0, 0]]]   # explicit traceless matrices
-
-    [sampling]
-    method = "grid"               # "grid" (default), "random", "sobol" or "refine" (see
-                                  # "Adaptive refinement" below for its keys)
-    # n = 4096                    # random/sobol only (required there): number of cases
-    # seed = 1                    # random/sobol only: integer >= 0 (default 0)
-
-    [integration]                 # defaults: softparticles.settings.INTEGRATION_DEFAULTS
-    t_end = 200.0                 # > 0, in units of 1/rate
-    rtol = 1e-6                   # in [1e-14, 1)
-    atol = 1e-9                   # > 0
-    max_steps = 500000            # integer >= 1
-    h_max = inf                   # largest step, > 0 (TOML inf; "inf" in JSON)
-    method = "auto"               # "dop853", "dopri5", "rodas4" or "auto" (rodas4 where
-                                  # G < stiff_below_G, dop853 elsewhere)
-    # stiff_below_G = 0.01        # >= 0: G below which "auto" takes rodas4 (default: 0.01
-                                  # in 2-D, 0.003 in 3-D, settings.STIFF_BELOW_G)
-
-    [classification]              # defaults: softparticles.settings.CLASSIFICATION_DEFAULTS
-    transient = 20.0              # >= 0 and < t_end: time skipped before the analysis window
-    periods = 3                   # integer >= 1
-    steady_tol = 1e-6             # > 0
-    steady_hold = 10.0            # >= 0
-    max_aspect = 1e4              # > 1: a_max/a_min beyond which a case is "stretching"
-    min_amplitude = 1e-5          # >= 0
-    early_stop = true             # true or false
-
-    [output]
-    chunk_size = 0                # cases per part file; 0 (default) = automatic
-
-    [plot]                        # optional: a phase diagram drawn when the run finishes
-    x = "G"                       # required: column on the x axis
-    y = "aspect_b"                # required: column on the y axis
-    color = "regime"              # regime (discrete colours) or a numeric column (colour map)
-    where = "theta0_deg == 0"     # optional pandas query selecting the cases drawn
-    facet = "theta0_deg"          # optional: one panel per value of this column
-    file = "_phase.png"           # relative to the output directory (then starting with '_',
-                                  # so pandas.read_parquet(DIR) skips it), or a path elsewhere
-    boundary = true               # optional (default false): draw the lines where the regime
-                                  # (a discrete colour column) changes between grid neighbours
-
-Parameter axes
-~~~~~~~~~~~~~~
-* a number: that value for every case;
-* a list of distinct numbers: grid -- one grid line per value; random/sobol -- a uniform
-  choice among the values;
-* a range table ``{ linear = [low, high], n = N }`` or ``{ log = [low, high], n = N }``
-  (``low < high``; ``log`` needs ``low > 0``): grid -- ``N >= 2`` values, linearly spaced
-  (``numpy.linspace``) or log-spaced (``numpy.geomspace``) including both ends; random/sobol --
-  a continuous uniform (``linear``) or log-uniform (``log``) draw in ``[low, high]``, and ``n``
-  must be left out.
-
-In 2-D, ``aspect_c`` may only be absent or 1 and ``phi0_deg``/``psi0_deg`` only absent or 0;
-the case table then has ``aspect_c = NaN`` and ``phi0_deg = psi0_deg = 0``.
-
-A grid has at most ``2**62 - 1`` cases (case ids are int64), and so has a random or Sobol'
-study (Sobol': at most ``2**30``); a larger one is refused when the spec is read. Up to that,
-the size of a study costs nothing up front: each chunk's cases are computed from their
-indices alone, in the same time and memory at any size.
-
-Shapes: ratios and tied axes
-~~~~~~~~~~~~~~~~~~~~~~~~~~~~
-* ``a_over_b`` gives the shape as the aspect ratio a/b >= 1 (a the long axis), in place of
-  ``aspect_b`` = b/a, which is then its reciprocal in every case: ``a_over_b = { log = [1.0,
-  10.0], n = 20 }`` is b/a from 1 down to 0.1. ``a_over_c`` likewise replaces ``aspect_c``
-  (3-D). It is an axis like any other (a number, a list or a range table; refinable), takes
-  the place of the axis it replaces in the grid order, and the case table keeps both: the
-  column ``a_over_b`` (after ``L0_33``) and ``aspect_b = 1 / a_over_b``. Giving both
-  ``aspect_b`` and ``a_over_b`` is an error.
-* A tied axis takes the value of another axis of its kind in every case, instead of being an
-  axis of its own: ``aspect_c = "aspect_b"`` gives a prolate family (c = b) of as many cases
-  as ``aspect_b`` has values, where two ranges would form a cartesian product. Aspect axes
-  tie to aspect axes (``aspect_b``, ``aspect_c``), angles to angles (``theta0_deg``,
-  ``phi0_deg``, ``psi0_deg``); an axis given as a ratio can be the target (``a_over_b =
-  [2.0, 4.0]`` with ``aspect_c = "aspect_b"``: prolate spheroids of a/b = a/c = 2 and 4),
-  a tied axis cannot, and neither can be refined itself.
-
-Flows
-~~~~~
-``flow`` is one name or a list of distinct names (``shear``, ``planar_extension``,
-``uniaxial_extension``, ``biaxial_extension``, ``mixed``). ``uniaxial_extension`` and
-``biaxial_extension`` have no plane version, so they are errors in 2-D. ``lam`` is required
-when ``flow`` includes ``"mixed"`` and an error otherwise: only the mixed cases take lam
-values; all other cases have ``lam = NaN``. ``velocity_gradient`` is one matrix or a list of
-distinct matrices ``L0[i][j] = du_i/dx_j`` (3x3, or 2x2 in 2-D), each checked by
-:func:`softparticles.flows.check_velocity_gradient`; these cases have ``flow = "matrix"``.
-When ``velocity_gradient`` is given, ``flow`` defaults to no named flow. Every case carries its
-velocity gradient in the columns ``L0_11`` ... ``L0_33``.
-
-The flow axis is one axis whose entries are, in this order: each name of ``flow`` in the order
-given, where ``"mixed"`` stands for one entry per ``lam`` value, then each explicit matrix.
-A grid therefore never repeats a case: a shear case is not multiplied by the lam values.
-For random/sobol, a case first picks one of the names or matrices uniformly, and a mixed case
-then draws its lam.
-
-Particles
-~~~~~~~~~
-The particle is the seed paper's elastic, neo-Hookean solid unless the study says otherwise:
-
-* ``parameters.viscosity_ratio`` (kappa >= 0, default 0) gives it a solid viscosity: a
-  Kelvin-Voigt particle whose stress is ``-p I + 2 kappa D + tau_e``, kappa the ratio of its
-  viscosity to the fluid's (``softparticles.simulate(viscosity_ratio=...)``). A log range
-  needs ``low > 0``: ``{ log = [1e-2, 1e2], n = 41 }``.
-* ``study.material = "gent"`` makes the elasticity finitely extensible (Gent's law, the
-  neo-Hookean stress times ``Jm / (Jm - (I1 - 3))``), and then ``parameters.Jm`` is required:
-  the extensibility, > 0, or ``inf`` for no limit (the neo-Hookean solid; TOML ``inf``, JSON
-  ``"inf"``). Range tables need finite bounds; list ``inf`` as a value (``Jm = [5.0, 50.0,
-  inf]``). The default material ``"neo_hookean"`` takes no ``Jm`` other than ``inf``.
-
-Every case has the columns ``viscosity_ratio``, ``material`` and ``Jm`` (``inf`` for the
-neo-Hookean material), after ``G``; ``tau_*_final`` is the elastic stress. A case that
-reaches the extensibility limit ends with ``status = "extensibility_limit"`` (regime
-``failed``), one whose polarization (3.19) becomes singular (a degenerate shape) with
-``"singular_polarization"``. ``viscosity_ratio`` and ``Jm`` are axes like the others (grid
-order below; refinable) and come after ``G`` in the grid order; a study that leaves them at
-their defaults has the same cases, ids and spec hash as before they existed. Datasets written
-before them (schema version 1) still load, with ``viscosity_ratio = 0``, ``material =
-"neo_hookean"`` and ``Jm = inf`` filled in.
-
-Sampling and case order
-~~~~~~~~~~~~~~~~~~~~~~~
-``grid`` is the cartesian product of the axes in the fixed order ``G, viscosity_ratio, Jm,
-aspect_b, aspect_c, theta0_deg, phi0_deg, psi0_deg, flow axis`` (the 3-D-only axes are left
-out in 2-D), and ``case_id`` is the row-major index, so the flow axis varies fastest and
-``G`` slowest. ``random`` and ``sobol`` give ``n`` cases whose values depend only on
-``(seed, case_id)``: random uniforms come in blocks of 65536 cases from
-``numpy.random.default_rng(numpy.random.SeedSequence([seed, block]))``, Sobol' points from
-``scipy.stats.qmc.Sobol(d, scramble=True, rng=numpy.random.default_rng(seed))``
-fast-forwarded to the first case of the chunk (at most 2**30 cases). Each varied axis (a
-range, or a list of two or more values) uses one coordinate, in the axis order above, then the
-flow choice (if there are several) and lam. No table of all cases is ever built: each chunk's
-cases are generated from the spec and the chunk index. Note that the Sobol' cases sharing one
-value of a list axis (or one flow) are a structured subset of the sequence: plotted alone, they
-lie on wavy lines, although they still cover the ranges evenly. Use ``random`` if that matters.
-
-Adaptive refinement
-~~~~~~~~~~~~~~~~~~~
-``refine`` resolves the boundaries between regimes at the resolution of a fine grid while
-evaluating only the cases near them. This example resolves the (G, b/a) plane like a grid of
-1025 x 1025 points (1024 x 1024 cells), once for each of the two initial angles::
-
-    [sampling]
-    method = "refine"
-    axes = ["G", "aspect_b"]      # required: 2 or 3 distinct numeric parameter axes (or "lam")
-    max_depth = 6                 # required: integer >= 0, levels 0 (coarse grid) .. max_depth
-    criterion = "regime"          # "regime" (default) or a numeric summary column, e.g. "period"
-    # tolerance = 0.05            # column criterion only (required there): > 0
-
-    [parameters]
-    G = { log = [0.01, 10.0], n = 17 }          # refined axes: range tables, n = coarse points
-    aspect_b = { linear = [0.1, 1.0], n = 17 }
-    theta0_deg = [0.0, 45.0]      # other axes: as for a grid; each combination is refined alone
-
-* Each refined axis is a range table whose ``n >= 2`` is the number of points of the coarse
-  grid. The nodes lie on the finest lattice of ``(n - 1) * 2**max_depth + 1`` points per axis,
-  log- or linearly spaced: a node has exactly the values of the ``grid`` study with that
-  ``n`` (``numpy.geomspace`` / ``numpy.linspace``). At most ``2**20 + 1`` lattice points per
-  axis. ``lam`` can be refined only when ``flow = "mixed"`` is the only flow.
-* All other axes (numbers, lists or range tables, and the flow axis) form an outer grid as
-  for ``grid``, in the same order; each of its combinations (a *slice*, numbered row-major
-  from 0) is refined on its own.
-* Level 0 evaluates every coarse grid node. After level ``k < max_depth``, every cell of
-  level ``k`` whose ``2**d`` corners disagree is split into ``2**d`` cells of half the size
-  for level ``k + 1``, which evaluates the new nodes: the midpoints of the split cells' edges
-  and faces and their centres, each once, also where split cells share them. Corners disagree
-  when their regimes differ or, for a column criterion, when the column's values differ by
-  more than ``tolerance`` or some are NaN and others not. The refinement ends after level
-  ``max_depth``, or earlier when no cell is split. A region of one regime that lies inside a
-  coarse cell without reaching any of its corners is not found: choose the coarse ``n`` so
-  that the coarse grid touches every region.
-* Levels run one after another (level ``k + 1`` depends on level ``k``); a level's cases run
-  in chunks like a grid's, in ``case_id`` order, ``chunk_size = 0`` choosing the chunk size
-  from the level's number of cases as below.
-* ``case_id = slice * L + m``, where ``L`` is the number of finest lattice points per slice
-  and ``m`` the row-major index of the node on the finest lattice (axes in the order of
-  ``sampling.axes``). It depends only on the spec and the node: every run gives the same ids.
-  The rows have three extra int64 columns (four for 3 axes): ``refine_level`` (0 ..
-  max_depth) and ``refine_i``, ``refine_j`` (``refine_k``), the node's indices along
-  ``sampling.axes`` on the finest lattice.
-* Only the local backend (:func:`softparticles.run_study`, ``softparticles run``) runs the
-  levels; the per-chunk functions of :mod:`.sampling` refuse a refine spec.
-
-Output and resuming
-~~~~~~~~~~~~~~~~~~~
-The results go to ``OUT/part-NNNNNN.parquet``, one file per chunk of ``chunk_size`` cases
-(columns, types and units: :mod:`softparticles.study.schema`; times in units of ``1/rate``);
-``chunk_size = 0`` means ``clamp(ceil(n_cases / 8) rounded up to a multiple of 64, 64,
-2048)`` in 2-D (256 instead of 2048 in 3-D), a function of the spec only. Rerunning the
-same study resumes. The spec hash covers every field except ``study.output``, so moving the
-output with ``--out`` keeps the hash, while any other change makes it a different study.
-Chunks run in bit-reversed order (0, n/2, n/4, 3n/4, ...), so a study interrupted or still
-running already covers its whole range coarsely; the part of chunk ``k`` is
-``part-{k:06d}.parquet`` whatever the order, and its content does not depend on it.
-
-The manifest ``OUT/_manifest.json`` records the row count and SHA-256 of every part. A run
-checks every part against it before counting the study as done and recomputes a damaged
-one; a lost or unreadable manifest is rebuilt from ``OUT/_spec.toml`` and the parts that
-read back intact. :func:`softparticles.study.verify` checks a dataset without changing it,
-and :func:`softparticles.study.dry_run` says what a run would do (cases, chunks, time, disk)
-without doing it.
-A ``refine`` study writes ``OUT/part-L{level:02d}-{chunk:06d}.parquet`` instead; a rerun
-recomputes each level's nodes from the results of the levels before it on disk, keeps the
-finished chunks and levels, and continues where the run stopped.
-
-Every field is checked before any work starts. Errors are ``ValueError`` whose message starts
-with the dotted field name, e.g. ``parameters.G: must be > 0, got -1.0``.
+:func:`validate` checks every field before any work and returns the canonical spec (all seven
+sections, every default filled in). Errors are ``ValueError`` whose message starts with the
+dotted field name, e.g. ``parameters.G: must be > 0, got -1.0``. :func:`spec_hash` identifies a
+study by everything but ``study.output`` and ``[plot]``, which do not change the results.
 """
 
 from __future__ import annotations
@@ -318,13 +93,6 @@ def _stiff_below_g(value, name: str) -> float | None:
     return None if value is None else _nonnegative(value, name)
 
 
-def _max_aspect(value, name: str) -> float:
-    out = _positive(value, name)
-    if not out > 1.0:
-        raise ValueError(f"{name}: must be > 1, got {out}")
-    return out
-
-
 def _lam(value, name: str) -> float:
     out = _finite(value, name)
     try:
@@ -343,17 +111,21 @@ def _ratio(value, name: str) -> float:
     return out
 
 
+#: Settings added after the first release, whose default leaves a spec's hash as it was.
+OPTIONAL_SETTINGS = (("integration", "max_cpu_seconds"),)
+DEFAULTS_OF = {"integration": INTEGRATION_DEFAULTS, "classification": CLASSIFICATION_DEFAULTS}
+
 AXIS_RULES = {"G": _positive, "viscosity_ratio": checks.viscosity_ratio,
               "Jm": checks.extensibility, "aspect_b": _positive, "aspect_c": _positive,
               "a_over_b": _ratio, "a_over_c": _ratio, "theta0_deg": _finite,
               "phi0_deg": _finite, "psi0_deg": _finite, "lam": _lam}
 INTEGRATION_RULES = {"t_end": _positive, "rtol": checks.relative_tolerance, "atol": _positive,
                      "max_steps": checks.positive_int, "h_max": checks.step_limit,
-                     "method": _method,
+                     "max_cpu_seconds": checks.time_budget, "method": _method,
                      "stiff_below_G": _stiff_below_g}
 CLASSIFICATION_RULES = {"transient": _nonnegative, "periods": checks.positive_int,
                         "steady_tol": _positive, "steady_hold": _nonnegative,
-                        "max_aspect": _max_aspect, "min_amplitude": _nonnegative,
+                        "max_aspect": checks.aspect_limit, "min_amplitude": _nonnegative,
                         "early_stop": checks.boolean}
 
 
@@ -799,7 +571,7 @@ def validate(raw: Mapping) -> dict:
     Parameters
     ----------
     raw : Mapping
-        Sections as parsed from TOML (see the module docstring).
+        Sections as parsed from TOML (the format: ``docs/study-format.md``).
 
     Returns
     -------
@@ -892,8 +664,9 @@ def canonical(spec: dict) -> dict:
 
     All but ``study.output`` and the ``[plot]`` section, which do not change the results, and
     the particle's constitution where it is the seed paper's (``study.material``
-    neo-Hookean, ``parameters.viscosity_ratio = [0]``, ``parameters.Jm = [inf]``): a study
-    that does not use them keeps the canonical form, and the hash, it had before they existed.
+    neo-Hookean, ``parameters.viscosity_ratio = [0]``, ``parameters.Jm = [inf]``) and the
+    settings of :data:`OPTIONAL_SETTINGS` at their defaults: a study that does not use them
+    keeps the canonical form, and the hash, it had before they existed.
     """
     out = {section: dict(table) for section, table in spec.items() if section != "plot"}
     del out["study"]["output"]
@@ -903,6 +676,9 @@ def canonical(spec: dict) -> dict:
             del out["parameters"]["Jm"]
     if out["parameters"].get("viscosity_ratio") == [0.0]:
         del out["parameters"]["viscosity_ratio"]
+    for section, name in OPTIONAL_SETTINGS:  # left out at their default: the hash of a spec
+        if out[section][name] == DEFAULTS_OF[section][name]:  # written before they existed
+            del out[section][name]                            # is unchanged
     return out
 
 

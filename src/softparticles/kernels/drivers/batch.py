@@ -19,7 +19,12 @@ from numba.core import types
 from ..._jit import jit, jit_parallel
 from ...codes import model_parts
 from ..analysis.observer import OBSERVER_ONLINE
-from ..analysis.online import ANALYSIS_SETTINGS, FLOAT_FIELDS, INT_FIELDS, new_state
+from ..analysis.online import (
+    ANALYSIS_SETTINGS,
+    FLOAT_FIELDS,
+    INT_FIELDS,
+    new_state,
+)
 from ..model.initial import case_shape, frame_from_angles, initial_state
 from ..model.layout import n_state, new_workspace
 from ..model.params import N_PARAMS
@@ -28,10 +33,10 @@ from ..ode.registry import new_workspace as new_stepper_workspace
 from .loop import integrate
 
 #: The settings vector of a chunk, in this order: the step loop's, then the observer's.
-LOOP_SETTINGS = ("t_end", "rtol", "atol", "max_steps", "h_max")
+LOOP_SETTINGS = ("t_end", "rtol", "atol", "max_steps", "h_max", "max_cpu_seconds")
 SETTING_NAMES = (*LOOP_SETTINGS, *ANALYSIS_SETTINGS)
 N_SETTINGS = len(SETTING_NAMES)
-T_END, RTOL, ATOL, MAX_STEPS, H_MAX = range(len(LOOP_SETTINGS))
+T_END, RTOL, ATOL, MAX_STEPS, H_MAX, MAX_CPU_SECONDS = range(len(LOOP_SETTINGS))
 N_LOOP_SETTINGS = len(LOOP_SETTINGS)
 #: A case's initial shape, in this order: ``b/a``, ``c/a`` (1 in 2-D) and the angles theta,
 #: phi, psi of its axes (radians, ``model.initial.frame_from_angles``).
@@ -69,7 +74,7 @@ def case_kernel(model, stepper):
     @jit(allocates=True)
     def run_case(shape, params, settings, fout, iout):
         state = new_state(n)
-        e, mu_lab = state[4], state[13]
+        e, mu_lab = state[4], state[13]  # the initial frame and axes go here
         frame_from_angles(shape[2], shape[3], shape[4], e)
         case_shape(dim, shape[0], shape[1], mu_lab)
         y = np.empty(n)
@@ -79,7 +84,7 @@ def case_kernel(model, stepper):
                   settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
                   np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n), np.empty(n),
                   settings[T_END], settings[RTOL], settings[ATOL], settings[H_MAX],
-                  int(settings[MAX_STEPS]), 0.0)
+                  int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS], 0.0)
 
     return run_case
 
@@ -128,7 +133,7 @@ def run_batch(model, shapes, params, settings, steppers, threads=None):
     settings : float64[N_SETTINGS]
         :func:`settings_vector`.
     steppers : int64[n]
-        Each case's ``codes.STEPPER_*`` (``ode.registry.stepper_codes``).
+        Each case's ``codes.STEPPER_*`` (``softparticles.settings.stepper_codes``).
     threads : int, optional
         numba threads for this call; the previous setting is restored afterwards.
 
