@@ -125,12 +125,19 @@ def test_a_schema_1_dataset_loads_verifies_and_is_not_resumed(tmp_path, monkeypa
 
 
 def test_a_study_of_the_seed_particle_reproduces_the_old_dataset_bit_for_bit(tmp_path):
-    # The dataset of schema version 1 was computed by the engine before issue 21; the same
-    # study now (viscosity_ratio = 0, neo-Hookean) gives the same numbers, exactly.
+    # The dataset of schema version 1 was computed by the engine before issue 21 (engine
+    # revision 4); the same study now (viscosity_ratio = 0, neo-Hookean) gives the same
+    # numbers, exactly, except where revision 5 located the amplitudes' extremes on the dense
+    # output (and spent the right-hand sides of DOP853's dense extension on them).
     old = sp.load(SCHEMA1)
     new = sp.load(sp.run_study(old.attrs["spec"], out=tmp_path / "new", progress=False))
     assert new.attrs["spec_hash"] == old.attrs["spec_hash"]
-    pd.testing.assert_frame_equal(new, old, check_exact=True)
+    revised = ["theta_amp", "omega1_amp", "omega2_amp", "amp_ratio", "n_rhs"]
+    pd.testing.assert_frame_equal(new.drop(columns=revised), old.drop(columns=revised),
+                                  check_exact=True)
+    for name in revised[:4]:
+        np.testing.assert_allclose(new[name], old[name], rtol=0.03, atol=1e-12)
+    assert (new.n_rhs >= old.n_rhs).all()
 
 
 def test_a_viscous_study_lands_on_the_steady_states(tmp_path):
