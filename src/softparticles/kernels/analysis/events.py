@@ -156,6 +156,33 @@ _THETA_LEVEL = 0
 _THETA_RATE = 1
 
 
+@jit(inline="always")
+def _illinois_point(s_lo, s_hi, f_lo, f_hi):
+    """The next point of Illinois' method: the secant root, or the midpoint if it falls out."""
+    s = (s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (s_lo + s_hi)
+    if not s_lo < s < s_hi:
+        s = 0.5 * (s_lo + s_hi)
+    return s
+
+
+@jit(inline="always")
+def _illinois_update(s, f, s_lo, s_hi, f_lo, f_hi, side):
+    """The bracket after the value f at s; the end kept twice in a row has its value halved."""
+    if (f > 0.0) == (f_lo > 0.0):
+        s_lo = s
+        f_lo = f
+        if side == -1:
+            f_hi *= 0.5
+        side = -1
+    else:
+        s_hi = s
+        f_hi = f
+        if side == 1:
+            f_lo *= 0.5
+        side = 1
+    return s_lo, s_hi, f_lo, f_hi, side
+
+
 @jit
 def _locate(kind, dim, level, h, y, dense, e_ref, theta0, theta1, f0, f1, y_tmp, yd_tmp, m, q, mu):
     """Illinois (modified regula falsi) on the step's dense output; returns (s, theta at s).
@@ -171,26 +198,13 @@ def _locate(kind, dim, level, h, y, dense, e_ref, theta0, theta1, f0, f1, y_tmp,
     s = 0.5
     th = theta0
     for _ in range(MAX_ITER):
-        s = (s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (s_lo + s_hi)
-        if not s_lo < s < s_hi:
-            s = 0.5 * (s_lo + s_hi)
+        s = _illinois_point(s_lo, s_hi, f_lo, f_hi)
         th, rate = theta_on_step(dim, s, h, y, dense, e_ref, theta0 + s * (theta1 - theta0), y_tmp,
                                  yd_tmp, m, q, mu)
         f = th - level if kind == _THETA_LEVEL else rate
         if f == 0.0 or s_hi - s_lo < S_TOL:
             break
-        if (f > 0.0) == (f_lo > 0.0):
-            s_lo = s
-            f_lo = f
-            if side == -1:
-                f_hi *= 0.5
-            side = -1
-        else:
-            s_hi = s
-            f_hi = f
-            if side == 1:
-                f_lo *= 0.5
-            side = 1
+        s_lo, s_hi, f_lo, f_hi, side = _illinois_update(s, f, s_lo, s_hi, f_lo, f_hi, side)
     return s, th
 
 
@@ -246,26 +260,13 @@ def locate_axis_ratio_extremum(j, dim, h, y, dense, e_ref, mu_ref, established, 
     s_last = -1.0
     value = math.nan
     for _ in range(MAX_ITER):
-        s = (s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (s_lo + s_hi)
-        if not s_lo < s < s_hi:
-            s = 0.5 * (s_lo + s_hi)
+        s = _illinois_point(s_lo, s_hi, f_lo, f_hi)
         value, f = axis_ratio_on_step(j, dim, s, h, y, dense, e_ref, mu_ref, established, y_tmp,
                                       yd_tmp, m, q, mu, e_tmp, mu_tmp)
         if f == 0.0 or s_hi - s_lo < EXTREMUM_S_TOL or abs(s - s_last) < EXTREMUM_S_TOL:
             break
         s_last = s
-        if (f > 0.0) == (f_lo > 0.0):
-            s_lo = s
-            f_lo = f
-            if side == -1:
-                f_hi *= 0.5
-            side = -1
-        else:
-            s_hi = s
-            f_hi = f
-            if side == 1:
-                f_lo *= 0.5
-            side = 1
+        s_lo, s_hi, f_lo, f_hi, side = _illinois_update(s, f, s_lo, s_hi, f_lo, f_hi, side)
     return s, value
 
 

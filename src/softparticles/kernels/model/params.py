@@ -66,5 +66,6 @@ def pack_params(G, velocity_gradient, viscosity_ratio=0.0, Jm=np.inf) -> np.ndar
     out[..., P_VISCOSITY_RATIO] = kappa
     out[..., P_VISCOUS_CONTRAST] = 2.0 * (kappa - 1.0)
     out[..., P_JM] = jm
-    out[..., P_G_OVER_JM] = g / jm
+    # G/Jm is 0 without an extensibility limit (also for the G = inf of research tests).
+    out[..., P_G_OVER_JM] = np.divide(g, jm, out=np.zeros(g.shape), where=np.isfinite(jm))
     return out
