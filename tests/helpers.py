@@ -55,15 +55,20 @@ def frame_from_angles(angles):
     return rotation_from_angles(*angles)
 
 
-def model_rhs(dim, G, l0=SHEAR, shape_tensors=0):
-    """``f(y)`` of the package's right-hand side (a compiled kernel) for a steady flow ``l0``."""
-    from softparticles.codes import model_code
+def model_rhs(dim, G, l0=SHEAR, shape_tensors=0, protocol="steady", **protocol_params):
+    """``f(y, t)`` of the package's right-hand side (a compiled kernel) for the flow ``l0``.
+
+    A steady flow by default; ``protocol`` and its parameters (``omega``, ``t_off``) as for
+    ``pack_params``.
+    """
+    from softparticles.codes import PROTOCOL_LABELS, model_code
     from softparticles.kernels.model.layout import new_workspace
     from softparticles.kernels.model.params import pack_params
     from softparticles.kernels.model.rhs import compiled_rhs
 
-    kernel = compiled_rhs(model_code(dim, shape_tensors))
-    params = pack_params(G, l0)
+    kernel = compiled_rhs(model_code(dim, shape_tensors,
+                                     protocol=PROTOCOL_LABELS.index(protocol)))
+    params = pack_params(G, l0, **protocol_params)
     ws = new_workspace()
 
     def f(y, t=0.0):
@@ -76,9 +81,12 @@ def model_rhs(dim, G, l0=SHEAR, shape_tensors=0):
 
 
 def run_trajectory(dim, stepper, G, y0, frame, mu0, t_out, rtol=1e-10, atol=1e-12, h_fixed=0.0,
-                   max_steps=10**7, l0=SHEAR, h_max=np.inf):
-    """The trajectory kernel from ``y0``; returns ``(status, y_out, stats)``."""
-    from softparticles.codes import model_code
+                   max_steps=10**7, l0=SHEAR, h_max=np.inf, protocol="steady", **protocol_params):
+    """The trajectory kernel from ``y0``; returns ``(status, y_out, stats)``.
+
+    A steady flow by default; ``protocol`` and its parameters as for :func:`model_rhs`.
+    """
+    from softparticles.codes import PROTOCOL_LABELS, model_code
     from softparticles.kernels.drivers.trajectory import N_OBSERVABLES, integrate_trajectory
     from softparticles.kernels.model.params import pack_params
 
@@ -87,7 +95,8 @@ def run_trajectory(dim, stepper, G, y0, frame, mu0, t_out, rtol=1e-10, atol=1e-1
     y_out = np.full((m, n), np.nan)
     stats = np.zeros(4, dtype=np.int64)
     status = integrate_trajectory(
-        model_code(dim), stepper, pack_params(G, l0), np.ascontiguousarray(y0, dtype=float),
+        model_code(dim, protocol=PROTOCOL_LABELS.index(protocol)), stepper,
+        pack_params(G, l0, **protocol_params), np.ascontiguousarray(y0, dtype=float),
         np.ascontiguousarray(frame, dtype=float), mu0, t_out, rtol, atol, h_max, max_steps,
         h_fixed, y_out, np.full((m, 3, 3), np.nan), np.full((m, 3), np.nan),
         np.full((m, 3, 3), np.nan), np.full(m, np.nan), np.full((m, N_OBSERVABLES), np.nan),

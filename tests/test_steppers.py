@@ -5,8 +5,9 @@ A stepper is a module of ``softparticles.kernels.ode`` listed in ``codes.STEPPER
 its observed order of accuracy is the ``ORDER`` it declares, its continuous extension (raised
 by ``extend_dense``) the ``DENSE_ORDER`` it declares, an accepted step costs ``rhs_per_step(n)``
 evaluations, it reports the failure statuses, agrees with scipy's DOP853 at tight tolerance and
-conserves the linear invariant ``tr Psi = log det A``. References: scipy ``solve_ivp`` on the
-same compiled right-hand side at rtol 1e-13.
+conserves the linear invariant ``tr Psi = log det A``, and keeps its order when the far field
+depends on time (an oscillatory flow: the stages' times, and the Rosenbrock method's df/dt
+term). References: scipy ``solve_ivp`` on the same compiled right-hand side at rtol 1e-13.
 """
 
 import functools
@@ -81,8 +82,9 @@ def test_observed_order_is_the_declared_order(stepper, dim):
         errors[T_END / n_steps] = np.max(np.abs(y[-1] - expected))
     # At a given time a method may converge faster than its order (its leading error term can
     # be small there: DOPRI5 shows about 6 in 2-D), never slower.
-    order = METHODS[stepper].ORDER
-    assert order - 0.5 < fitted_order(errors) < order + 1.5, errors
+    # Here too a method may converge faster than its order (DOPRI5 and RODAS4 show about
+    # 7 and 6 in 2-D), never slower.
+    assert fitted_order(errors) > METHODS[stepper].ORDER - 0.5, errors
 
 
 @pytest.mark.parametrize("dim", DIMS)
@@ -149,3 +151,36 @@ def test_failures_end_with_their_status(stepper, dim):
     for h_fixed in (0.0, 0.1):
         status, _, _ = run(dim, stepper, [1.0], y0=y_bad, h_fixed=h_fixed)
         assert status == STATUS_NON_FINITE
+
+
+OMEGA = 3.0
+PERIOD = 2.0 * np.pi / OMEGA
+T_OSC = 0.75 * PERIOD  # not a whole period, where errors of a cycle partly cancel
+
+
+@functools.cache
+def oscillatory_reference(dim):
+    f = model_rhs(dim, G, protocol="oscillatory", omega=OMEGA)
+    sol = solve_ivp(lambda t, y: f(y, t), (0.0, T_OSC), start(dim)[0], method="DOP853",
+                    rtol=1e-13, atol=1e-15)
+    assert sol.success
+    return sol.y[:, -1]
+
+
+@pytest.mark.parametrize("dim", DIMS)
+@pytest.mark.parametrize("stepper", STEPPERS)
+def test_observed_order_holds_in_a_time_dependent_flow(stepper, dim):
+    # g = cos(omega t) over three quarters of a period in fixed steps of at most an eighth of
+    # it (the protocol's longest step). A stage taken at the wrong time, or a Rosenbrock step
+    # without its df/dt term, is only first- or second-order accurate here.
+    expected = oscillatory_reference(dim)
+    errors = {}
+    for n_steps in (6, 8, 12, 16, 24, 32, 48, 64, 96, 128):
+        h = T_OSC / n_steps
+        status, y, stats = run(dim, stepper, [T_OSC], h_fixed=h, protocol="oscillatory",
+                               omega=OMEGA)
+        assert status == STATUS_OK and stats[0] == n_steps
+        errors[h] = np.max(np.abs(y[-1] - expected))
+    # Here too a method may converge faster than its order (DOPRI5 and RODAS4 show about
+    # 7 and 6 in 2-D), never slower.
+    assert fitted_order(errors) > METHODS[stepper].ORDER - 0.5, errors

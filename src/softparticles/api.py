@@ -74,13 +74,21 @@ def simulate(
     shape_tensors="closed_form",
     method="auto",
     stiff_below_G=None,
+    protocol="steady",
+    omega=None,
+    strain_amplitude=None,
+    t_off=None,
 ):
     """Integrate one elastic particle in a uniform flow and return its trajectory.
+
+    The far field is ``L0(t) = g(t) L_hat``: ``L_hat`` the velocity gradient of ``flow`` (or
+    ``velocity_gradient``) at unit rate, ``g`` the flow protocol's time dependence.
 
     Parameters
     ----------
     G : float
-        Ratio of viscous to elastic stress, ``mu_f * rate / eta_s`` (2.13); > 0.
+        Ratio of viscous to elastic stress, ``mu_f * rate / eta_s`` (2.13), of the rate (its
+        amplitude in an oscillatory flow); > 0.
     flow : str
         Named flow at unit rate: ``"shear"`` (u1 = x2), ``"planar_extension"``,
         ``"uniaxial_extension"``, ``"biaxial_extension"`` or ``"mixed"`` (needs ``lam``).
@@ -128,15 +136,37 @@ def simulate(
     stiff_below_G : float, optional
         Threshold of ``"auto"``; by default ``softparticles.engine.STIFF_BELOW_G[dim]`` (0.01
         in 2-D, 0.003 in 3-D: the measured break-even of RODAS4 and DOP853).
+    protocol : str
+        Time dependence ``g(t)`` of the flow: ``"steady"`` (g = 1 from t = 0), ``"oscillatory"``
+        (g = cos(omega t): the rate amplitude is the unit, the strain amplitude 1/omega; give
+        ``omega`` or ``strain_amplitude``), ``"cessation"`` (g = 1 until ``t_off``, then 0) or
+        ``"rest"`` (g = 0: a particle given an initial stress ``tau0`` relaxes).
+    omega : float, optional
+        Angular frequency of the oscillatory protocol, in units of the rate amplitude; > 0.
+    strain_amplitude : float, optional
+        Strain amplitude ``gamma_0 = 1/omega`` of the oscillatory protocol, instead of
+        ``omega``; > 0.
+    t_off : float, optional
+        Time at which the cessation protocol stops the flow, in (0, t_end].
 
     Returns
     -------
     pandas.DataFrame
-        One row per output time; columns documented in the README ("Output columns").
-        ``attrs`` holds ``status``, ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``,
-        ``velocity_gradient``, ``method`` (the stepper used).
+        One row per output time; columns documented in the README ("Output columns"), and
+        ``rate`` (the applied rate g(t); at ``t_off`` the flow is already off) and ``strain``
+        (the applied strain, the time integral of g) last. ``attrs`` holds ``status``,
+        ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``, ``velocity_gradient``,
+        ``method`` (the stepper used), ``protocol``, ``omega`` and ``t_off`` (None where the
+        protocol has none).
     """
-    from .codes import METHODS, STATUS_LABELS, STEPPER_LABELS, model_code, stiff_threshold
+    from .codes import (
+        METHODS,
+        PROTOCOL_LABELS,
+        STATUS_LABELS,
+        STEPPER_LABELS,
+        model_code,
+        stiff_threshold,
+    )
     from .kernels.drivers.trajectory import N_OBSERVABLES, integrate_trajectory
     from .kernels.model.params import pack_params
     from .kernels.ode.registry import stepper_codes
@@ -155,6 +185,7 @@ def simulate(
     if not h_max > 0.0:
         raise ValueError(f"h_max: must be > 0, got {h_max}")
     max_steps = checks.positive_int(max_steps, "max_steps")
+    omega, t_off = checks.protocol_parameters(protocol, omega, strain_amplitude, t_off, t_end)
     if shape_tensors not in SHAPE_TENSOR_METHODS:
         raise ValueError(
             f"shape_tensors: expected one of {', '.join(SHAPE_TENSOR_METHODS)}, "
@@ -196,9 +227,12 @@ def simulate(
     theta_out = np.full(m, np.nan)
     obs_out = np.full((m, N_OBSERVABLES), np.nan)
     stats = np.zeros(4, dtype=np.int64)
-    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors])
+    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors],
+                       protocol=PROTOCOL_LABELS.index(protocol))
+    params = pack_params(G, l0, **({} if omega is None else {"omega": omega}),
+                         **({} if t_off is None else {"t_off": t_off}))
     status = integrate_trajectory(
-        model, stepper, pack_params(G, l0), y0, np.ascontiguousarray(frame), mu0, t_out, rtol,
+        model, stepper, params, y0, np.ascontiguousarray(frame), mu0, t_out, rtol,
         atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out, obs_out, stats,
     )
     rows = int(stats[3]) - (1 if extra_row and stats[3] == m else 0)
@@ -207,6 +241,7 @@ def simulate(
     df.attrs.update(
         status=STATUS_LABELS[status], n_steps=int(stats[0]), n_rejected=int(stats[1]),
         n_rhs=int(stats[2]), G=G, dim=dim, velocity_gradient=l0.tolist(), method=method,
+        protocol=protocol, omega=omega, t_off=t_off,
     )
     if status != 0:
         warnings.warn(
@@ -251,8 +286,9 @@ def trajectory_frame(dim, t, y, frame, mu, xi, theta, obs):
     """Assemble the output DataFrame from the kernel's per-row arrays.
 
     ``obs`` holds the kernels' observables per row (``kernels.analysis.sampler.OBSERVABLES``:
-    omega1, omega2, mu_int, N1, N2, phi, psi); the rest is presentation: semi-axes, D, the
-    tensors as columns, and NaN for angles that an equal pair of axes leaves undefined.
+    omega1, omega2, mu_int, N1, N2, phi, psi, rate, strain); the rest is presentation:
+    semi-axes, D, the tensors as columns, and NaN for angles that an equal pair of axes leaves
+    undefined. The applied rate and strain come last.
     """
     from .kernels.analysis.sampler import OBSERVABLES
     from .kernels.analysis.tracking import DEGENERATE
@@ -298,6 +334,6 @@ def trajectory_frame(dim, t, y, frame, mu, xi, theta, obs):
             if dim == 2 and (i == 2 or j == 2):
                 col = nan
             cols[f"{name}_{labels[i]}{labels[j]}"] = col
-    for name in ("mu_int", "N1", "N2"):
+    for name in ("mu_int", "N1", "N2", "rate", "strain"):
         cols[name] = observable[name]
     return pd.DataFrame(cols)

@@ -148,3 +148,40 @@ def symmetric_tensor(value, dim: int, name: str) -> np.ndarray:
     if dim == 2 and (np.any(arr[2, :] != 0.0) or np.any(arr[:, 2] != 0.0)):
         raise ValueError(f"{name}: a 2-D stress has no x3 components")
     return 0.5 * (arr + arr.T)
+
+
+#: The flow protocols of ``simulate`` (``codes.PROTOCOL``), spelled out so that checking them
+#: imports nothing compiled.
+PROTOCOLS = ("steady", "oscillatory", "cessation", "rest")
+
+
+def protocol_parameters(protocol, omega, strain_amplitude, t_off, t_end=math.inf):
+    """``(omega, t_off)`` of a flow protocol, each None where the protocol has none.
+
+    ``oscillatory`` takes ``omega`` or ``strain_amplitude = 1/omega`` (> 0, not both);
+    ``cessation`` takes ``t_off`` in (0, t_end]; the others take neither.
+    """
+    if not isinstance(protocol, str) or protocol not in PROTOCOLS:
+        raise ValueError(f"protocol: expected one of {', '.join(PROTOCOLS)}, got {protocol!r}")
+    if protocol == "oscillatory":
+        if (omega is None) == (strain_amplitude is None):
+            raise ValueError("omega: the oscillatory protocol takes omega or strain_amplitude "
+                             "(= 1/omega), one of them")
+        if omega is not None:
+            omega = positive_float(omega, "omega")
+        else:
+            omega = 1.0 / positive_float(strain_amplitude, "strain_amplitude")
+    else:
+        for name, value in (("omega", omega), ("strain_amplitude", strain_amplitude)):
+            if value is not None:
+                raise ValueError(f"{name}: only the oscillatory protocol takes {name}, "
+                                 f"not {protocol!r}")
+    if protocol == "cessation":
+        if t_off is None:
+            raise ValueError("t_off: the cessation protocol needs t_off, the time the flow stops")
+        t_off = positive_float(t_off, "t_off")
+        if t_off > t_end:
+            raise ValueError(f"t_off: must not exceed t_end = {t_end}, got {t_off}")
+    elif t_off is not None:
+        raise ValueError(f"t_off: only the cessation protocol takes t_off, not {protocol!r}")
+    return omega, t_off

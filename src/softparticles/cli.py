@@ -37,15 +37,18 @@ INTERRUPTED = 130
 
 _SIMULATE_DESCRIPTION = """\
 Integrate one elastic particle, initially stress-free unless --tau0 is given, in a uniform
-flow at unit rate, and write its trajectory (one row per output time; columns as in
-softparticles.simulate). Times are in units of 1/rate; angles on the command line are in
-degrees. Exit status 1 if the integration stopped before --t-end (the status is printed)."""
+flow at unit rate, steady or time-dependent (--protocol), and write its trajectory (one row
+per output time; columns as in softparticles.simulate, with the applied rate and strain
+last). Times are in units of 1/rate; angles on the command line are in degrees. Exit status 1
+if the integration stopped before --t-end (the status is printed)."""
 
 _SIMULATE_EXAMPLES = """\
 examples:
   softparticles simulate --G 0.3 --dim 2 --t-end 20 --out traj.parquet
   softparticles simulate --G 0.1 --axes 2,1,0.5 --orientation 30,10,0 --flow planar_extension
-  softparticles simulate --G 0.002 --method rodas4 --t-end 100 --out slow.csv"""
+  softparticles simulate --G 0.002 --method rodas4 --t-end 100 --out slow.csv
+  softparticles simulate --G 0.5 --protocol oscillatory --strain-amplitude 2 --t-end 60
+  softparticles simulate --G 0.5 --protocol cessation --t-off 20 --t-end 40"""
 
 _RUN_DESCRIPTION = """\
 Run a parameter study (a TOML study file, format in softparticles.study.spec) into a Parquet
@@ -136,6 +139,20 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--velocity-gradient", type=_floats, default=None, metavar="L0",
                      help="explicit traceless L0[i][j] = du_i/dx_j row by row, instead of "
                      "--flow: 9 numbers, or 4 with --dim 2")
+    sim.add_argument("--protocol", default="steady",
+                     choices=("steady", "oscillatory", "cessation", "rest"),
+                     help="time dependence g(t) of the flow L0(t) = g(t) L_hat: steady (g = 1), "
+                     "oscillatory (g = cos(omega t), unit rate amplitude; with --omega or "
+                     "--strain-amplitude), cessation (g = 1 until --t-off, then 0) or rest "
+                     "(g = 0, with --tau0)")
+    sim.add_argument("--omega", type=float, default=None,
+                     help="angular frequency of --protocol oscillatory, in units of the rate "
+                     "amplitude, > 0")
+    sim.add_argument("--strain-amplitude", type=float, default=None, metavar="GAMMA0",
+                     help="strain amplitude 1/omega of --protocol oscillatory, instead of "
+                     "--omega")
+    sim.add_argument("--t-off", type=float, default=None,
+                     help="time at which --protocol cessation stops the flow, in (0, --t-end]")
     sim.add_argument("--axes", type=_floats, default=None, metavar="A,B[,C]",
                      help="initial semi-axes a,b[,c] (default: a sphere, or a circle in 2-D)")
     sim.add_argument("--orientation", type=_floats, default=None, metavar="THETA[,PHI,PSI]",
@@ -281,6 +298,8 @@ def _simulate(args, parser) -> int:
                 atol=args.atol, dim=args.dim, tau0=matrices.get("--tau0"), h_max=args.h_max,
                 max_steps=args.max_steps, shape_tensors=args.shape_tensors,
                 method=args.method, stiff_below_G=args.stiff_below_G,
+                protocol=args.protocol, omega=args.omega,
+                strain_amplitude=args.strain_amplitude, t_off=args.t_off,
             )
     except ValueError as exc:
         parser.error(_cli_message(str(exc)))

@@ -30,6 +30,8 @@ REGIME = (
     ("stretching", "the aspect ratio grows without bound"),
     ("undetermined", "none of the above by t_end"),
     ("failed", "the integration did not succeed (see status)"),
+    ("periodic", "oscillatory flow: the response repeats with the forcing period"),
+    ("recovered", "after cessation: the particle relaxed to its rest shape, stress-free"),
 )
 STEPPER = (
     ("dopri5", "explicit Dormand-Prince 5(4)"),
@@ -45,6 +47,9 @@ MATERIAL = (
 )
 PROTOCOL = (
     ("steady", "a constant velocity gradient from t = 0"),
+    ("oscillatory", "g(t) = cos(omega t): unit rate amplitude, strain amplitude 1/omega"),
+    ("cessation", "g = 1 until t_off, then 0: the particle recovers its rest shape"),
+    ("rest", "g = 0: no flow, a pre-stressed particle relaxes (cessation after t_off)"),
 )
 
 #: The stepper ``method = "auto"`` uses where G is not below ``stiff_below_G``.

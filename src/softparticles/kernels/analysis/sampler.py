@@ -4,7 +4,8 @@ Each output time inside an accepted step is evaluated on the step's continuous e
 (raised to the method's full order first, for DOP853), its right-hand side evaluated for
 ``D^p``, the labels carried there (:mod:`.tracking`), and a row written: the state, the labelled
 frame and log squared axes, theta, the stress polarization ``Xi`` and the observables of
-:data:`OBSERVABLES` (:mod:`..model.observables`, the same kernels as the studies' signals).
+:data:`OBSERVABLES` (:mod:`..model.observables`, the same kernels as the studies' signals),
+with the applied rate ``g(t)`` and strain ``int_0^t g`` of the flow protocol (:mod:`..model.flow`).
 
 The observer's arrays, ``obs`` (:func:`new_state`, with the caller's output arrays first):
 ``(t_out, y_out, frame_out, mu_out, xi_out, theta_out, obs_out, rows, scratch...)``.
@@ -16,6 +17,7 @@ import numpy as np
 
 from ..._jit import jit
 from ..math.linalg import copy_matrix, copy_vector
+from ..model.flow import applied_strain, rate_factor
 from ..model.layout import WS_AXES, WS_LOG_AXES, WS_STRAIN_RATE
 from ..model.observables import (
     far_shear_rate,
@@ -30,7 +32,7 @@ from ..ode.registry import extend_dense
 from .observer import CONTINUE
 from .tracking import follow_labels, new_tracking_workspace, start_labels
 
-OBSERVABLES = ("omega1", "omega2", "mu_int", "N1", "N2", "phi", "psi")
+OBSERVABLES = ("omega1", "omega2", "mu_int", "N1", "N2", "phi", "psi", "rate", "strain")
 N_OBSERVABLES = len(OBSERVABLES)
 
 
@@ -74,6 +76,8 @@ def _record(dim, material, protocol, params, t, q, d_p, y_at, obs):
     obs_out[row, 2], obs_out[row, 3], obs_out[row, 4] = rheology(
         dim, xi, far_shear_rate(protocol, t, params))
     obs_out[row, 5], obs_out[row, 6] = frame_elevation_roll(dim, e)
+    obs_out[row, 7] = rate_factor(protocol, t, params)
+    obs_out[row, 8] = applied_strain(protocol, t, params)
     rows[0] = row + 1
 
 

@@ -3,7 +3,9 @@
 :func:`integrate` is specialised at compile time for a (stepper, observer, model variant)
 triple, all three compile-time constants: the stepper's attempt (:mod:`..ode.registry`), the
 observer's start/step/finish (:mod:`..analysis.observer`) and the model's right-hand side
-(:mod:`..model.rhs`) are each compiled for exactly that choice.
+(:mod:`..model.rhs`) are each compiled for exactly that choice. The flow protocol of the
+variant decides where steps end, how long they may be and which autonomous variants the
+stepper integrates (:mod:`..model.flow`); for the steady protocol none of this changes a step.
 """
 
 from __future__ import annotations
@@ -13,7 +15,8 @@ import importlib
 from ..._jit import forwarding, jit, specialise_on_literal
 from ...codes import STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK, model_parts
 from ..analysis.observer import OBSERVERS, RETRY, STOP
-from ..math.linalg import copy_vector
+from ..math.linalg import EPS, copy_vector
+from ..model.flow import phase_models, protocol_breakpoint, protocol_max_step
 from ..model.rhs import rhs
 from ..ode.control import STEP_ACCEPTED, STEP_REJECTED, all_finite, initial_step
 from ..ode.registry import attempt, initial_step_order
@@ -58,13 +61,41 @@ for _plain, _name in ((observe_start, "start"), (observe_step, "step"),
     specialise_on_literal(_plain, _observer_call(_plain, _name), literals=2, inline="always")
 
 
-@jit
 def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_new, f_new,
               dense, counts, y_tmp, f_tmp, t_end, rtol, atol, h_max, max_steps, h_fixed):
     """Integrate from (0, y) to ``t_end`` (or until the observer stops it); returns the status.
 
+    :func:`integrate_phases` with the model variant's phases (``flow.phase_models``), which
+    compiled code resolves at compile time. Arguments as there, without the phases.
+    """
+    first, second = phase_models(model)
+    return integrate_phases(first, second, stepper, observer, model, params, ws, sws, obs,
+                            settings, y, f, y_new, f_new, dense, counts, y_tmp, f_tmp, t_end,
+                            rtol, atol, h_max, max_steps, h_fixed)
+
+
+specialise_on_literal(
+    integrate,
+    lambda stepper, observer, model: forwarding(integrate, integrate_phases, *phase_models(model)),
+    literals=3, inline="always")
+
+
+@jit
+def integrate_phases(first, second, stepper, observer, model, params, ws, sws, obs, settings, y,
+                     f, y_new, f_new, dense, counts, y_tmp, f_tmp, t_end, rtol, atol, h_max,
+                     max_steps, h_fixed):
+    """Integrate from (0, y) to ``t_end`` (or until the observer stops it); returns the status.
+
+    Steps end on the protocol's breakpoints (``flow.protocol_breakpoint``: the end of every
+    cycle of an oscillatory flow, the cessation time) and are no longer than its
+    ``flow.protocol_max_step``. The stepper integrates the autonomous variant ``first`` up to
+    the first breakpoint and ``second`` after it (the same variant for a protocol of one phase:
+    then the code is compiled once); the observer sees the model variant ``model`` itself.
+
     Parameters
     ----------
+    first, second : int
+        ``codes.model_code`` of the two phases (``flow.phase_models``; compile-time constants).
     stepper, observer, model : int
         ``codes.STEPPER_*``, ``analysis.observer.OBSERVER_*``, ``codes.model_code``
         (compile-time constants).
@@ -98,30 +129,45 @@ def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_
     """
     counts[0] = 0
     counts[1] = 0
-    rhs(model, 0.0, y, f, params, ws)
+    rhs(first, 0.0, y, f, params, ws)
     counts[2] = 1  # f(y0)
     observe_start(observer, model, params, ws, settings, t_end, y, f, obs)
     if h_fixed > 0.0:
         h = h_fixed
     else:
-        h = initial_step(model, params, ws, 0.0, y, f, t_end, rtol, atol, y_tmp, f_tmp,
+        h = initial_step(first, params, ws, 0.0, y, f, t_end, rtol, atol, y_tmp, f_tmp,
                          initial_step_order(stepper))
         counts[2] += 1
+    h_max = min(h_max, protocol_max_step(model, params))
+    n_breakpoint = 1
+    t_breakpoint = protocol_breakpoint(model, 1, params)
+    in_second = False
     t = 0.0
     status = STATUS_OK
     while t < t_end:
         if counts[0] + counts[1] >= max_steps:
             status = STATUS_MAX_STEPS
             break
-        code, h, h_next, last = attempt(stepper, model, params, ws, sws, t, y, f, y_new, f_new,
-                                        dense, t_end, h, h_max, h_fixed, rtol, atol, counts)
+        # A breakpoint within rounding of t_end is t_end (no step of a few ulps after it).
+        t_stop = t_end if t_breakpoint >= t_end - 64.0 * EPS * max(abs(t_end), 1.0) \
+            else t_breakpoint
+        h_proposed = h
+        if in_second:
+            code, h, h_next, lands = attempt(stepper, second, params, ws, sws, t, y, f, y_new,
+                                             f_new, dense, t_stop, h, h_max, h_fixed, rtol, atol,
+                                             counts)
+        else:
+            code, h, h_next, lands = attempt(stepper, first, params, ws, sws, t, y, f, y_new,
+                                             f_new, dense, t_stop, h, h_max, h_fixed, rtol, atol,
+                                             counts)
         if code == STEP_REJECTED:
             h = h_next
             continue
         if code != STEP_ACCEPTED:
             status = code
             break
-        t_new = t_end if last else t + h
+        last = lands and t_stop == t_end
+        t_new = t_stop if lands else t + h
         action = observe_step(observer, model, stepper, params, ws, sws, settings, t, t_new, h,
                               last, y, y_new, f_new, dense, counts, obs)
         if action == RETRY:  # counted as a rejected step
@@ -133,6 +179,17 @@ def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_
         copy_vector(f_new, f)
         t = t_new
         h = h_next
+        if lands and not last:
+            # A breakpoint: the step was cut short to end on it, so the proposal before the
+            # cut is as good as the one after it. After the first, the second phase begins,
+            # with the derivative of its own variant.
+            h = max(h_next, h_proposed)
+            n_breakpoint += 1
+            t_breakpoint = protocol_breakpoint(model, n_breakpoint, params)
+            if not in_second and second != first:
+                in_second = True
+                rhs(second, t, y, f, params, ws)
+                counts[2] += 1
         if action == STOP:
             break
     if status == STATUS_OK and not all_finite(y):

@@ -7,7 +7,10 @@ new name here (and a keyword of :func:`pack_params`).
 * ``G``: the viscous/elastic stress ratio ``mu_f rate / eta_s`` (2.13), and ``two_over_g``,
   its ``2 / G`` of (4.4), which the right-hand side uses (kept so that no evaluation divides);
 * ``L0_ij``: the far-field velocity gradient ``du_i/dx_j`` at unit rate, row-major; the flow
-  protocol scales it in time (:mod:`.flow`).
+  protocol scales it in time (:mod:`.flow`);
+* ``omega``, ``t_off``: the flow protocol's angular frequency (oscillatory: ``g = cos(omega
+  t)``) and cessation time (cessation: ``g = 0`` from ``t_off`` on), in units of the rate and
+  of 1/rate; ignored by the protocols that do not use them (:mod:`.protocols`).
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ import numpy as np
 PARAM_NAMES = (
     "G", "two_over_g",
     "L0_11", "L0_12", "L0_13", "L0_21", "L0_22", "L0_23", "L0_31", "L0_32", "L0_33",
+    # The flow protocol's parameters.
+    "omega", "t_off",
 )
 N_PARAMS = len(PARAM_NAMES)
 PARAM_INDEX = {name: i for i, name in enumerate(PARAM_NAMES)}
@@ -24,15 +29,21 @@ PARAM_INDEX = {name: i for i, name in enumerate(PARAM_NAMES)}
 P_G = PARAM_INDEX["G"]
 P_TWO_OVER_G = PARAM_INDEX["two_over_g"]
 P_L0 = PARAM_INDEX["L0_11"]  # L0[i, j] at P_L0 + 3 i + j
+P_OMEGA = PARAM_INDEX["omega"]
+P_T_OFF = PARAM_INDEX["t_off"]
 
 
-def pack_params(G, velocity_gradient) -> np.ndarray:
+def pack_params(G, velocity_gradient, *, omega=np.nan, t_off=np.inf) -> np.ndarray:
     """The parameter vector (or one row per case) of :data:`PARAM_NAMES`.
 
     Parameters
     ----------
     G : float or float64[n]
     velocity_gradient : float64[3, 3] or float64[n, 3, 3]
+    omega : float or float64[n], optional
+        Angular frequency of the oscillatory protocol (unused by the others).
+    t_off : float or float64[n], optional
+        Cessation time of the cessation protocol (unused by the others).
 
     Returns
     -------
@@ -44,4 +55,6 @@ def pack_params(G, velocity_gradient) -> np.ndarray:
     out[..., P_G] = g
     out[..., P_TWO_OVER_G] = 2.0 / g
     out[..., P_L0:P_L0 + 9] = l0.reshape(*g.shape, 9)
+    out[..., P_OMEGA] = omega
+    out[..., P_T_OFF] = t_off
     return out

@@ -31,7 +31,7 @@ from ..math.shape_tensors import (
     shape_coefficients_3d,
     shape_coefficients_quadrature_3d,
 )
-from .flow import rate_factor, velocity_gradient, velocity_gradient_in_frame
+from .flow import rate_derivative, rate_factor, velocity_gradient, velocity_gradient_in_frame
 from .layout import WS_ELASTIC_STRESS, pack_sym3, principal_frame_2d, unpack_sym3
 from .materials import elastic_stress_2d, elastic_stress_3d
 from .params import P_TWO_OVER_G
@@ -224,6 +224,50 @@ def _rhs_of(model):
 
 
 specialise_on_literal(rhs, _rhs_of, inline="always")
+
+
+def rhs_time_derivative(model, t, y, f, out, params, ws):
+    """``out = df/dt`` at ``(t, y)`` at fixed y, given ``f = f(t, y)``: one right-hand side.
+
+    The time enters only through ``g(t)``, and the right-hand side ``F(g, y)`` is affine in g:
+    (3.19) and (3.20) are linear systems whose right-hand sides are linear in ``L0 = g L_hat``
+    and in the elastic stress (a function of the state alone), and (4.4) and the shape's
+    equation are linear in ``D^p`` and ``W^p``. So ``df/dt = g'(t) (F(g + 1, y) - F(g, y))``
+    exactly, up to rounding, whatever the material. Leaves ``ws`` holding the decomposition of
+    ``y``.
+    """
+    dim, shape_tensors, material, protocol = model_parts(model)
+    g = rate_factor(protocol, t, params)
+    if dim == 2:
+        rhs_2d(material, g + 1.0, y, out, params, ws)
+    else:
+        rhs_3d(shape_tensors, material, g + 1.0, y, out, params, ws)
+    dg = rate_derivative(protocol, t, params)
+    for i in range(y.shape[0]):
+        out[i] = dg * (out[i] - f[i])
+
+
+def _rhs_time_derivative_of(model):
+    """:func:`rhs_time_derivative` of one model variant (only its dimension's code)."""
+    dim, shape_tensors, material, protocol = model_parts(model)
+    if dim == 2:
+        def impl_2d(model, t, y, f, out, params, ws):
+            rhs_2d(material, rate_factor(protocol, t, params) + 1.0, y, out, params, ws)
+            dg = rate_derivative(protocol, t, params)
+            for i in range(y.shape[0]):
+                out[i] = dg * (out[i] - f[i])
+        return impl_2d
+
+    def impl_3d(model, t, y, f, out, params, ws):
+        rhs_3d(shape_tensors, material, rate_factor(protocol, t, params) + 1.0, y, out, params,
+               ws)
+        dg = rate_derivative(protocol, t, params)
+        for i in range(y.shape[0]):
+            out[i] = dg * (out[i] - f[i])
+    return impl_3d
+
+
+specialise_on_literal(rhs_time_derivative, _rhs_time_derivative_of, inline="always")
 
 
 @functools.cache

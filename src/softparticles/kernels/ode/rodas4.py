@@ -3,16 +3,22 @@
 Method
 ------
 Hairer & Wanner, *Solving ODEs II*, 2nd ed., sec. IV.7 and VI.4; the code ``rodas.f``
-(subroutines ``ROSCOR``/``ROCOE`` with ``METH = 1``). For the autonomous ``y' = f(y)`` with
-``J = f'(y0)`` and ``E = I / (gamma h) - J``, the stages (increments ``k_i``, not slopes) are::
+(subroutines ``ROSCOR``/``ROCOE`` with ``METH = 1``). For ``y' = f(t, y)`` with
+``J = df/dy (t0, y0)``, ``f_t = df/dt (t0, y0)`` and ``E = I / (gamma h) - J``, the stages
+(increments ``k_i``, not slopes) are::
 
-    E k_1 = f(y0)
-    E k_i = f(y0 + sum_{j<i} a_ij k_j) + sum_{j<i} (c_ij / h) k_j,   i = 2..6,
+    E k_1 = f(t0, y0) + h d_1 f_t
+    E k_i = f(t0 + c_i h, y0 + sum_{j<i} a_ij k_j) + sum_{j<i} (c_ij / h) k_j + h d_i f_t,
 
-with ``a_6j = a_5j`` and ``a_65 = 1``. Stiff accuracy: ``y0 + sum_j a_5j k_j + k_5`` is the
-embedded third-order solution (the argument of stage 6), and ``y1 = that + k_6``, so ``k_6`` is
-the local error estimate. One LU factorisation of ``E`` serves all six solves. The ``c_i``,
-``d_i`` (``gamma_i``) of ``ROCOE`` only enter non-autonomous problems and are not needed here.
+for i = 2..6, with ``a_6j = a_5j``, ``a_65 = 1``, ``c_5 = c_6 = 1`` and ``d_5 = d_6 = 0``
+(``rodas.f``'s ``C2..C4``, ``D1..D4``, here :data:`STAGE_TIME` and :data:`STAGE_RATE`). Stiff
+accuracy: ``y0 + sum_j a_5j k_j + k_5`` is the embedded third-order solution (the argument of
+stage 6), and ``y1 = that + k_6``, so ``k_6`` is the local error estimate. One LU factorisation
+of ``E`` serves all six solves. The ``f_t`` terms are compiled only for a protocol whose rate
+varies inside a phase (``flow.protocol_is_time_dependent``); for the others the stages are the
+autonomous method's, bit for bit. ``f_t`` comes from one extra right-hand side
+(``rhs.rhs_time_derivative``, exact because f is affine in the rate) each time the Jacobian is
+formed.
 
 Coefficients: ``ROCOE``, ``METH = 1`` (Hairer & Wanner's RODAS4 set, ``gamma = 0.25``). They
 were read from a KPP adaptation of ``rodas.f`` (``SUBROUTINE ROCOE`` of ``ATMRODAS``) and
@@ -40,8 +46,9 @@ Cost
 A step costs ``n + 6`` right-hand-side evaluations (``n`` = 6 in 2-D, 12 in 3-D): ``n`` for the
 forward-difference Jacobian, 5 for stages 2-6 (stage 1 uses ``f0``, passed in) and 1 for
 ``f(y1)``, which the caller needs as the next step's ``f0`` (first same as last) and as the
-derivative at the new point. After a rejected step the Jacobian at the same ``y0`` can be reused
-with :func:`rodas4_step_with_jacobian` (6 evaluations).
+derivative at the new point; one more (``f_t``) for a time-dependent protocol. After a
+rejected step the Jacobian (and ``f_t``) at the same ``y0`` can be reused with
+:func:`rodas4_step_with_jacobian` (6 evaluations).
 
 All work arrays are passed in (:func:`new_workspace`): a step allocates nothing,
 and the stage array is indexed elementwise (no row views: they cost reference counting when the
@@ -67,7 +74,8 @@ import numpy as np
 from ..._jit import jit
 from ...codes import STATUS_NON_FINITE, STATUS_STEP_UNDERFLOW
 from ..math.linalg import EPS, lu_factor_small, lu_solve_small
-from ..model.rhs import rhs
+from ..model.flow import protocol_is_time_dependent
+from ..model.rhs import rhs, rhs_time_derivative
 from ..model.variant import model_dimension
 from .control import (
     STEP_ACCEPTED,
@@ -85,7 +93,10 @@ RHS_PER_DENSE = 0
 
 
 def rhs_per_step(n: int) -> int:
-    """Right-hand sides of an accepted step without a rejection before it (see "Cost")."""
+    """Right-hand sides of an accepted step without a rejection before it (see "Cost").
+
+    For a protocol whose rate varies inside a phase, one more (``f_t``).
+    """
     return n + 6
 
 
@@ -128,6 +139,10 @@ C = np.array([
     [C51, C52, C53, C54, 0.0],
     [C61, C62, C63, C64, C65],
 ])
+# Stage times c_i (rodas.f C2, C3, C4; stages 5 and 6 at t + h) and the weights d_i of f_t
+# (rodas.f D1..D4; none in stages 5 and 6).
+STAGE_TIME = np.array([0.0, 0.386, 0.21, 0.63, 1.0, 1.0])
+STAGE_RATE = np.array([0.25, -0.1043, 0.1035, -0.03620000000000023, 0.0, 0.0])
 # Dense output (rodas.f D21..D25, D31..D35).
 D21, D22, D23, D24, D25 = (
     10.12623508344586, -7.487995877610167, -34.80091861555747, -7.992771707568823,
@@ -152,13 +167,14 @@ def new_workspace(n):
     Returns
     -------
     tuple
-        ``(jac, lu, pivots, k, y_stage, f_stage, work, control)``: ``jac``, ``lu``
+        ``(jac, lu, pivots, k, y_stage, f_stage, work, control, f_t)``: ``jac``, ``lu``
         float64[n, n]; ``pivots`` int64[n]; ``k`` float64[6, n] (stage increments);
         ``y_stage``, ``f_stage``, ``work`` float64[n]; ``control`` float64[5], the controller's
         ``(h_acc, err_acc, rejected_last)`` for :func:`rodas_next_step` (``h_acc`` = 0: no
         accepted step yet), then ``non_finite_last`` and ``jacobian_current`` (1 while ``jac``
-        holds the Jacobian at the current state, i.e. after a rejection). After a step, ``jac``
-        holds the Jacobian at the step's start.
+        holds the Jacobian at the current state, i.e. after a rejection); ``f_t`` float64[n],
+        ``df/dt`` at the step's start (time-dependent protocols). After a step, ``jac`` holds
+        the Jacobian at the step's start.
     """
     return (
         np.zeros((n, n)),
@@ -169,6 +185,7 @@ def new_workspace(n):
         np.zeros(n),
         np.zeros(n),
         np.zeros(5),
+        np.zeros(n),
     )
 
 
@@ -253,7 +270,7 @@ def _solve_stage(row, inv_h, lu, pivots, f_stage, k, work):
 @jit(inline="always")
 def rodas4_step_with_jacobian(model, params, ws, t, y, f0, h, rtol, atol, rws,
                               y_new, f_new, dense):
-    """One RODAS4 step using the Jacobian already stored in ``rws[0]``.
+    """One RODAS4 step using the Jacobian already stored in ``rws[0]`` (and ``f_t`` in ``rws[8]``).
 
     Same as :func:`rodas4_step` without recomputing the Jacobian: after a rejected step from
     the same y, call this with the smaller h (the Jacobian of the rejected attempt is still in
@@ -268,6 +285,8 @@ def rodas4_step_with_jacobian(model, params, ws, t, y, f0, h, rtol, atol, rws,
     """
     jac, lu, pivots, k, y_stage, f_stage, work = (rws[0], rws[1], rws[2], rws[3], rws[4], rws[5],
                                                   rws[6])
+    f_t = rws[8]
+    time_dependent = protocol_is_time_dependent(model)
     n = y.shape[0]
     inv_gamma_h = 1.0 / (GAMMA * h)
     for i in range(n):
@@ -278,27 +297,34 @@ def rodas4_step_with_jacobian(model, params, ws, t, y, f0, h, rtol, atol, rws,
         return math.inf, 0
     inv_h = 1.0 / h
 
-    # Stage 1: E k1 = f(y0).
+    # Stage 1: E k1 = f(y0) (+ h d_1 f_t).
     for i in range(n):
         work[i] = f0[i]
+    if time_dependent:
+        for i in range(n):
+            work[i] += h * STAGE_RATE[0] * f_t[i]
     lu_solve_small(lu, pivots, work)
     for i in range(n):
         k[0, i] = work[i]
 
-    # Stages 2-5: E k_i = f(y0 + sum_j a_ij k_j) + sum_j (c_ij / h) k_j.
+    # Stages 2-5: E k_i = f(t + c_i h, y0 + sum_j a_ij k_j) + sum_j (c_ij / h) k_j
+    # (+ h d_i f_t).
     for row in range(1, 5):
         for i in range(n):
             acc = y[i]
             for j in range(row):
                 acc += A[row, j] * k[j, i]
             y_stage[i] = acc
-        rhs(model, t, y_stage, f_stage, params, ws)
+        rhs(model, t + STAGE_TIME[row] * h, y_stage, f_stage, params, ws)
+        if time_dependent:
+            for i in range(n):
+                f_stage[i] += h * STAGE_RATE[row] * f_t[i]
         _solve_stage(row, inv_h, lu, pivots, f_stage, k, work)
 
     # Stage 6 at the embedded (third-order) solution y_stage + k5.
     for i in range(n):
         y_stage[i] += k[4, i]
-    rhs(model, t, y_stage, f_stage, params, ws)
+    rhs(model, t + h, y_stage, f_stage, params, ws)
     _solve_stage(5, inv_h, lu, pivots, f_stage, k, work)
     for i in range(n):
         y_new[i] = y_stage[i] + work[i]
@@ -332,9 +358,7 @@ def rodas4_step(model, params, ws, t, y, f0, h, rtol, atol, rws, y_new, f_new,
     model, params, ws
         Model variant, parameters and workspace (:func:`..model.rhs.rhs`).
     t : float
-        Time at the start of the step. The stages are taken at t: the flow protocols the
-        stepper serves are autonomous (a time-dependent far field needs RODAS4's stage times
-        and its df/dt term, not implemented).
+        Time at the start of the step (the stages are taken at ``t + c_i h``).
     y : float64[n]
         State at the start of the step (n = 6 in 2-D, 12 in 3-D).
     f0 : float64[n]
@@ -344,8 +368,8 @@ def rodas4_step(model, params, ws, t, y, f0, h, rtol, atol, rws, y_new, f_new,
     rtol, atol : float
         Tolerances of the error norm ``atol + rtol * max(|y|, |y_new|)`` (as DOPRI5's).
     rws : tuple
-        The first seven arrays of :func:`new_workspace` (n); on return ``rws[0]`` holds
-        ``f'(y)``.
+        :func:`new_workspace` (n); on return ``rws[0]`` holds ``f'(y)`` (and ``rws[8]``
+        ``df/dt`` for a time-dependent protocol).
     y_new, f_new : float64[n]
         Output: the fourth-order solution and ``f(y_new)``.
     dense : float64[N_DENSE, n]
@@ -358,12 +382,16 @@ def rodas4_step(model, params, ws, t, y, f0, h, rtol, atol, rws, y_new, f_new,
         ``err <= 1``. ``inf`` when ``I / (gamma h) - J`` is singular or a stage, ``y_new`` or
         ``f_new`` is non-finite (outputs are then meaningless); never raises.
     n_rhs : int
-        Right-hand-side evaluations done: ``n + 6`` (``n`` if the matrix is singular).
+        Right-hand-side evaluations done: ``n + 6`` (``n`` if the matrix is singular), one
+        more for a time-dependent protocol.
     """
     jac = rws[0]
     y_tmp = rws[4]
     f_tmp = rws[5]
     n_jac = jacobian_fd(model, params, ws, t, y, f0, jac, y_tmp, f_tmp)
+    if protocol_is_time_dependent(model):
+        rhs_time_derivative(model, t, y, f0, rws[8], params, ws)
+        n_jac += 1
     err, n_stage = rodas4_step_with_jacobian(model, params, ws, t, y, f0, h, rtol,
                                              atol, rws, y_new, f_new, dense)
     return err, n_jac + n_stage
@@ -421,7 +449,8 @@ def attempt(model, params, ws, sws, t, y, f, y_new, f_new, dense, t_end, h, h_ma
     """Try one RODAS4 step of proposed size h from (t, y), with step-size control.
 
     Arguments and results as :func:`.dopri5.attempt`. After a rejection the retry from the
-    same state reuses the Jacobian (6 instead of n + 6 RHS evaluations).
+    same state reuses the Jacobian and ``f_t`` (6 instead of n + 6 RHS evaluations, or n + 7
+    for a time-dependent protocol).
     """
     control = sws[7]
     h, last = clip_step(t, t_end, h, h_max)
@@ -429,6 +458,9 @@ def attempt(model, params, ws, sws, t, y, f, y_new, f_new, dense, t_end, h, h_ma
         return (STATUS_NON_FINITE if control[3] != 0.0 else STATUS_STEP_UNDERFLOW), h, h, last
     if control[4] == 0.0:
         counts[2] += jacobian_fd(model, params, ws, t, y, f, sws[0], sws[4], sws[5])
+        if protocol_is_time_dependent(model):
+            rhs_time_derivative(model, t, y, f, sws[8], params, ws)
+            counts[2] += 1
     err, n_rhs = rodas4_step_with_jacobian(model, params, ws, t, y, f, h, rtol, atol, sws, y_new,
                                            f_new, dense)
     counts[2] += n_rhs
