@@ -1,12 +1,24 @@
-"""The README stays in step with the code: every output column and setting is documented."""
+"""The docs stay in step with the code: every output column and setting is documented.
+
+The README documents steady flows; docs/time-dependent-flows.md the flow protocols, their
+columns and settings.
+"""
 
 import re
 from pathlib import Path
 
-from softparticles.engine import CASE_COLUMNS, CLASSIFICATION_DEFAULTS, SUMMARY_COLUMNS
+from softparticles.engine import (
+    CASE_COLUMNS,
+    CLASSIFICATION_DEFAULTS,
+    PROTOCOL_CASE_COLUMNS,
+    PROTOCOL_CLASSIFICATION_DEFAULTS,
+    PROTOCOL_SUMMARY_COLUMNS,
+    SUMMARY_COLUMNS,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
+FLOWS_DOC = (ROOT / "docs" / "time-dependent-flows.md").read_text(encoding="utf-8")
 
 
 def test_every_study_column_is_documented():
@@ -20,7 +32,7 @@ def test_every_study_column_is_documented():
 def test_every_trajectory_column_is_documented():
     from softparticles import simulate
 
-    documented = set(re.findall(r"`([A-Za-z0-9_]+)`", README))
+    documented = set(re.findall(r"`([A-Za-z0-9_]+)`", README + FLOWS_DOC))
     for column in simulate(0.3, t_end=0.5, n_out=2).columns:
         family = column.rsplit("_", 1)[0]  # A_12 -> A, tau_ab -> tau
         assert column in documented or family in ("A", "tau", "Xi"), column
@@ -31,6 +43,17 @@ def test_every_trajectory_column_is_documented():
 def test_classification_settings_are_documented():
     for key in CLASSIFICATION_DEFAULTS:
         assert f"{key} =" in README, key
+
+
+def test_every_protocol_column_and_setting_is_documented():
+    for protocol in ("oscillatory", "cessation"):
+        for name, *_ in (*PROTOCOL_CASE_COLUMNS[protocol], *PROTOCOL_SUMMARY_COLUMNS[protocol]):
+            assert f"`{name}`" in FLOWS_DOC, (protocol, name)
+        for key, value in PROTOCOL_CLASSIFICATION_DEFAULTS[protocol].items():
+            found = re.findall(rf"`{key} = ([^`]+)`", FLOWS_DOC)
+            assert found, (protocol, key)
+            written = found[0] == "true" if isinstance(value, bool) else float(found[0])
+            assert written == value, (protocol, key, found[0])
 
 
 def test_readme_commands_match_ci():

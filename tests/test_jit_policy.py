@@ -29,6 +29,8 @@ pytestmark = pytest.mark.skipif(numba.config.DISABLE_JIT, reason="inspects compi
 # The kernels that allocate: the workspace constructors.
 ALLOCATING = {
     "analysis.online": {"new_state"},
+    "analysis.oscillatory": {"new_state"},
+    "analysis.recovery": {"new_state"},
     "analysis.sampler": {"new_state"},
     "analysis.tracking": {"new_tracking_workspace"},
     "model.layout": {"new_workspace"},
@@ -58,15 +60,17 @@ def test_only_the_allocating_kernels_keep_reference_counting():
         assert counted == (name in ALLOCATING.get(module, ())), f"{module}.{name}"
     # The entry points are made on first use: the prange loop and the per-case and trajectory
     # kernels, which allocate each case's scratch, keep it; the step loop does not.
-    from softparticles.codes import STEPPER_DOP853
+    from softparticles.codes import STEPPER_DOP853, model_code
     from softparticles.kernels.drivers.batch import case_kernel, parallel_runner
-    from softparticles.kernels.drivers.loop import integrate
+    from softparticles.kernels.drivers.loop import integrate_phases
     from softparticles.kernels.drivers.trajectory import trajectory_kernel
 
+    oscillatory, cessation = model_code(3, protocol=1), model_code(2, protocol=2)
     for entry in (parallel_runner(), case_kernel(2, STEPPER_DOP853),
+                  case_kernel(oscillatory, STEPPER_DOP853), case_kernel(cessation, STEPPER_DOP853),
                   trajectory_kernel(3, STEPPER_DOP853)):
         assert entry.targetoptions.get("_nrt") is not False
-    assert integrate.targetoptions.get("_nrt") is False
+    assert integrate_phases.targetoptions.get("_nrt") is False
 
 
 def test_returning_an_array_is_refused_at_compile_time():

@@ -20,9 +20,10 @@ from .codes import (  # the labels of the codes the kernels write, and the stepp
 )
 
 __all__ = ["AUTO_EXPLICIT", "CASE_COLUMNS", "CLASSIFICATION_DEFAULTS", "ENGINE_REVISION",
-           "INTEGRATION_DEFAULTS", "METHODS", "REGIME_LABELS", "STATUS_LABELS", "STEPPER_LABELS",
-           "STIFF_BELOW_G", "SUMMARY_COLUMNS", "evaluate_chunk", "stiff_threshold",
-           "summary_frame"]
+           "INTEGRATION_DEFAULTS", "METHODS", "PROTOCOL_CASE_COLUMNS",
+           "PROTOCOL_CLASSIFICATION_DEFAULTS", "PROTOCOL_SUMMARY_COLUMNS", "REGIME_LABELS",
+           "STATUS_LABELS", "STEPPER_LABELS", "STIFF_BELOW_G", "STUDY_PROTOCOLS",
+           "SUMMARY_COLUMNS", "evaluate_chunk", "stiff_threshold", "summary_frame"]
 
 #: Input columns a case table must have (one row per case), with units.
 CASE_COLUMNS = (
@@ -111,6 +112,105 @@ CLASSIFICATION_DEFAULTS = {
 }
 
 
+#: The flow protocols a study can run (``codes.PROTOCOL``; "rest" has nothing to study).
+STUDY_PROTOCOLS = ("steady", "oscillatory", "cessation")
+#: The case columns of each protocol beyond :data:`CASE_COLUMNS` (the flow's time dependence
+#: ``L0(t) = g(t) L_hat``, ``L_hat`` in the ``L0_ij`` columns), with units.
+PROTOCOL_CASE_COLUMNS = {
+    "steady": (),
+    "oscillatory": (
+        ("omega", "float64", "rate",
+         "angular frequency of g = cos(omega t), in units of the rate amplitude"),
+        ("strain_amplitude", "float64", "1", "strain amplitude gamma_0 = 1/omega"),
+        ("De", "float64", "1", "Deborah number omega G (frequency x relaxation time)"),
+    ),
+    "cessation": (
+        ("t_off", "float64", "1/rate", "time the flow stops (g = 1 before, 0 from then on)"),
+    ),
+}
+#: Summary columns of the oscillatory protocol (:mod:`.kernels.analysis.oscillatory`): the
+#: last complete cycle of the response; intrinsic quantities are per volume fraction.
+OSCILLATORY_SUMMARY_COLUMNS = (
+    ("status", "string", "", "solver status: ok, max_steps, step_underflow, non_finite"),
+    ("regime", "string", "", "periodic, stretching, undetermined, failed"),
+    ("t_stop", "float64", "1/rate", "time the integration stopped (early or at t_end)"),
+    ("early_stop", "bool", "", "stopped because the response was periodic"),
+    ("settling_time", "float64", "1/rate",
+     "end of the first cycle that passed the periodicity test after the transient; NaN if none"),
+    ("n_cycles", "int64", "", "complete cycles integrated"),
+    ("periodic_error", "float64", "1",
+     "estimated distance of the state from the periodic response at the end of the last cycle "
+     "(scaled max norm, d_c / (1 - r) from the last two cycle-to-cycle differences)"),
+    ("eta_prime", "float64", "1",
+     "intrinsic dynamic viscosity eta': first harmonic of Xi_12 in phase with the rate, over "
+     "the rate amplitude"),
+    ("eta_double_prime", "float64", "1",
+     "intrinsic eta'': first harmonic of Xi_12 in phase with the strain, over the rate amplitude"),
+    ("G_prime", "float64", "1", "intrinsic storage modulus G' = omega eta''"),
+    ("G_double_prime", "float64", "1", "intrinsic loss modulus G'' = omega eta'"),
+    ("I3_I1", "float64", "1", "third over first harmonic amplitude of Xi_12"),
+    ("N1_mean", "float64", "1", "cycle mean of the first normal stress difference"),
+    ("N1_h2", "float64", "1", "amplitude of the second harmonic of N1"),
+    ("N2_mean", "float64", "1", "cycle mean of N2 (NaN in 2-D)"),
+    ("D_min", "float64", "1",
+     "smallest deformation (a_max - a_min)/(a_max + a_min) over the cycle"),
+    ("D_max", "float64", "1", "largest deformation over the cycle"),
+    ("theta_min", "float64", "rad",
+     "smallest azimuth of the longest axis in the x1-x2 plane over the cycle (unwrapped)"),
+    ("theta_max", "float64", "rad", "largest azimuth of the longest axis over the cycle"),
+    ("aspect_max", "float64", "1", "largest a_max/a_min reached"),
+    ("n_steps", "int64", "", "accepted steps"),
+    ("n_rejected", "int64", "", "rejected steps"),
+    ("n_rhs", "int64", "", "right-hand-side evaluations"),
+    ("stepper", "string", "", "dop853, dopri5 or rodas4 (integration.method, stiff_below_G)"),
+)
+#: Summary columns of the cessation protocol (:mod:`.kernels.analysis.recovery`). The strain
+#: is the Taylor deformation of the principal stretches of B = I + G tau (the deformation from
+#: the rest shape, in any orientation; D itself for an initially round particle).
+CESSATION_SUMMARY_COLUMNS = (
+    ("status", "string", "", "solver status: ok, max_steps, step_underflow, non_finite"),
+    ("regime", "string", "", "recovered, stretching, undetermined, failed"),
+    ("t_stop", "float64", "1/rate", "time the integration stopped (early or at t_end)"),
+    ("early_stop", "bool", "", "stopped because the particle had recovered (rest_tol)"),
+    ("D_off", "float64", "1", "deformation (a_max - a_min)/(a_max + a_min) at t_off"),
+    ("strain_off", "float64", "1", "deformation from the rest shape at t_off"),
+    ("theta_off", "float64", "rad",
+     "azimuth of the longest axis in the x1-x2 plane at t_off (NaN for a round shape)"),
+    ("recovery_time", "float64", "1/rate",
+     "time after t_off at which the strain fell to 1/e of its value at t_off"),
+    ("D_final", "float64", "1", "residual deformation of the shape at t_stop"),
+    ("strain_final", "float64", "1", "residual deformation from the rest shape at t_stop"),
+    ("theta_final", "float64", "rad", "azimuth of the longest axis at t_stop (NaN if round)"),
+    ("aspect_final", "float64", "1", "a_max/a_min at t_stop"),
+    ("aspect_max", "float64", "1", "largest a_max/a_min reached"),
+    ("n_steps", "int64", "", "accepted steps"),
+    ("n_rejected", "int64", "", "rejected steps"),
+    ("n_rhs", "int64", "", "right-hand-side evaluations"),
+    ("stepper", "string", "", "dop853, dopri5 or rodas4 (integration.method, stiff_below_G)"),
+)
+#: Summary columns by protocol.
+PROTOCOL_SUMMARY_COLUMNS = {"steady": SUMMARY_COLUMNS,
+                            "oscillatory": OSCILLATORY_SUMMARY_COLUMNS,
+                            "cessation": CESSATION_SUMMARY_COLUMNS}
+#: Classification settings and their defaults by protocol (the steady ones:
+#: :data:`CLASSIFICATION_DEFAULTS`).
+PROTOCOL_CLASSIFICATION_DEFAULTS = {
+    "steady": CLASSIFICATION_DEFAULTS,
+    "oscillatory": {
+        "transient_cycles": 3,  # cycles before the periodicity test
+        "max_cycles": 500,  # the integration ends after this many cycles
+        "periodic_tol": 1e-5,  # estimated distance from the periodic response
+        "max_aspect": 1e4,
+        "early_stop": True,
+    },
+    "cessation": {
+        "rest_tol": 1e-4,  # the strain below which the particle has recovered
+        "max_aspect": 1e4,
+        "early_stop": True,
+    },
+}
+
+
 def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classification: dict,
                    threads: int | None = None) -> pd.DataFrame:
     """Integrate and classify every case of a chunk.
@@ -118,24 +218,30 @@ def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classificat
     Parameters
     ----------
     cases : pandas.DataFrame
-        One row per case with the columns of :data:`CASE_COLUMNS` (already validated).
+        One row per case with the columns of :data:`CASE_COLUMNS` (already validated). An
+        optional ``protocol`` column (one value for the whole chunk, from
+        :data:`STUDY_PROTOCOLS`; steady when absent) selects the flow protocol, whose case
+        columns (:data:`PROTOCOL_CASE_COLUMNS`: ``omega`` for oscillatory, ``t_off`` for
+        cessation) the table then also has.
     dim : int
         2 or 3 (the whole study has one dimension).
     integration, classification : dict
-        Settings with the keys of :data:`INTEGRATION_DEFAULTS` / :data:`CLASSIFICATION_DEFAULTS`.
+        Settings with the keys of :data:`INTEGRATION_DEFAULTS` and of the protocol's
+        :data:`PROTOCOL_CLASSIFICATION_DEFAULTS` (defaults where missing).
     threads : int, optional
         numba thread count for this call (results do not depend on it).
 
     Returns
     -------
     pandas.DataFrame
-        ``cases`` followed by the columns of :data:`SUMMARY_COLUMNS`, same row order.
+        ``cases`` followed by the protocol's :data:`PROTOCOL_SUMMARY_COLUMNS`, same row order.
     """
-    from .codes import model_code
+    from .codes import PROTOCOL_LABELS, model_code
     from .kernels.drivers.batch import run_batch, settings_vector
     from .kernels.model.params import pack_params
     from .kernels.ode.registry import stepper_codes
 
+    protocol = chunk_protocol(cases)
     n = len(cases)
     g = cases["G"].to_numpy(np.float64)
     shapes = np.empty((n, 5))
@@ -146,35 +252,60 @@ def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classificat
     for i in range(3):
         for j in range(3):
             l0[:, i, j] = cases[f"L0_{i + 1}{j + 1}"].to_numpy(np.float64)
-    settings = settings_vector({**INTEGRATION_DEFAULTS, **integration, **classification})
+    settings = settings_vector({**INTEGRATION_DEFAULTS,
+                                **PROTOCOL_CLASSIFICATION_DEFAULTS[protocol], **integration,
+                                **classification}, protocol)
     steppers = stepper_codes(integration.get("method", "auto"), g,
                              stiff_threshold(integration.get("stiff_below_G"), dim))
-    floats, ints = run_batch(model_code(dim), shapes, pack_params(g, l0), settings, steppers,
-                             threads)
-    return summary_frame(cases, floats, ints)
+    protocol_params = {}
+    if protocol == "oscillatory":
+        protocol_params["omega"] = cases["omega"].to_numpy(np.float64)
+    elif protocol == "cessation":
+        protocol_params["t_off"] = cases["t_off"].to_numpy(np.float64)
+    model = model_code(dim, protocol=PROTOCOL_LABELS.index(protocol))
+    floats, ints = run_batch(model, shapes, pack_params(g, l0, **protocol_params), settings,
+                             steppers, threads)
+    return summary_frame(cases, floats, ints, protocol)
 
 
-def summary_frame(cases: pd.DataFrame, floats: np.ndarray, ints: np.ndarray) -> pd.DataFrame:
+def chunk_protocol(cases: pd.DataFrame) -> str:
+    """The flow protocol of a chunk: its ``protocol`` column's one value, or steady."""
+    if "protocol" not in cases.columns:
+        return "steady"
+    values = pd.unique(cases["protocol"])
+    if len(values) != 1 or values[0] not in STUDY_PROTOCOLS:
+        raise ValueError(f"protocol: a chunk needs one protocol of {', '.join(STUDY_PROTOCOLS)},"
+                         f" got {', '.join(map(str, values))}")
+    return str(values[0])
+
+
+def summary_frame(cases: pd.DataFrame, floats: np.ndarray, ints: np.ndarray,
+                  protocol: str = "steady") -> pd.DataFrame:
     """Attach the kernel's summary arrays to the case table as typed columns."""
-    from .kernels.analysis.online import FLOAT_FIELDS, INT_FIELDS
+    from .kernels.drivers.batch import study_observer
+
+    observer = study_observer(protocol)
+    float_fields, int_fields = observer.FLOAT_FIELDS, observer.INT_FIELDS
 
     out = {col: cases[col].to_numpy() for col in cases.columns}
-    out["status"] = np.asarray(STATUS_LABELS, dtype=object)[ints[:, INT_FIELDS.index("status")]]
-    out["regime"] = np.asarray(REGIME_LABELS, dtype=object)[ints[:, INT_FIELDS.index("regime")]]
+    out["status"] = np.asarray(STATUS_LABELS, dtype=object)[ints[:, int_fields.index("status")]]
+    out["regime"] = np.asarray(REGIME_LABELS, dtype=object)[ints[:, int_fields.index("regime")]]
     out["stepper"] = np.asarray(STEPPER_LABELS, dtype=object)[
-        ints[:, INT_FIELDS.index("stepper")]]
-    for name, dtype, _, _ in SUMMARY_COLUMNS:
+        ints[:, int_fields.index("stepper")]]
+    for name, dtype, _, _ in PROTOCOL_SUMMARY_COLUMNS[protocol]:
         if name in ("status", "regime", "stepper"):
             continue
-        if name in FLOAT_FIELDS:
-            out[name] = floats[:, FLOAT_FIELDS.index(name)]
+        if name in float_fields:
+            out[name] = floats[:, float_fields.index(name)]
         elif dtype == "bool":
-            out[name] = ints[:, INT_FIELDS.index(name)].astype(bool)
+            out[name] = ints[:, int_fields.index(name)].astype(bool)
         else:
-            out[name] = ints[:, INT_FIELDS.index(name)].astype(np.int64)
+            out[name] = ints[:, int_fields.index(name)].astype(np.int64)
     df = pd.DataFrame(out)
     df["status"] = df["status"].astype("string")
     df["regime"] = df["regime"].astype("string")
     df["stepper"] = df["stepper"].astype("string")
     df["flow"] = df["flow"].astype("string")
+    if "protocol" in df.columns:
+        df["protocol"] = df["protocol"].astype("string")
     return df

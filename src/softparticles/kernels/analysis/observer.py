@@ -20,6 +20,9 @@ from __future__ import annotations
 
 CONTINUE, RETRY, STOP = 0, 1, 2
 
-#: Observer modules, by code.
-OBSERVERS = ("sampler", "online")
-OBSERVER_SAMPLER, OBSERVER_ONLINE = 0, 1
+#: Observer modules, by code: simulate's sampler, and the studies' analysis of each protocol.
+OBSERVERS = ("sampler", "online", "oscillatory", "recovery")
+OBSERVER_SAMPLER, OBSERVER_ONLINE, OBSERVER_OSCILLATORY, OBSERVER_RECOVERY = range(4)
+#: The studies' observer of each flow protocol, by label (``codes.PROTOCOL``).
+STUDY_OBSERVER = {"steady": OBSERVER_ONLINE, "oscillatory": OBSERVER_OSCILLATORY,
+                  "cessation": OBSERVER_RECOVERY}

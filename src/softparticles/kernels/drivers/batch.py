@@ -3,9 +3,11 @@
 :func:`run_batch` runs the cases of each stepper through one ``prange`` loop
 (:func:`parallel_runner`), which calls a per-case kernel compiled for one model variant and one
 stepper (:func:`case_kernel`): it allocates the case's scratch, builds its initial state and
-runs the step loop (:mod:`.loop`) with the studies' observer (:mod:`..analysis.online`), which
-writes the case's row of ``FLOAT_FIELDS``/``INT_FIELDS``. A case's result depends only on its
-own inputs, never on the thread count or the chunk it is in.
+runs the step loop (:mod:`.loop`) with the studies' observer of the variant's flow protocol
+(:func:`study_observer`: :mod:`..analysis.online` for steady flows,
+:mod:`..analysis.oscillatory`, :mod:`..analysis.recovery` for cessation), which writes the
+case's row of its ``FLOAT_FIELDS``/``INT_FIELDS``. A case's result depends only on its own
+inputs, never on the thread count or the chunk it is in.
 """
 
 from __future__ import annotations
@@ -17,9 +19,16 @@ import numpy as np
 from numba.core import types
 
 from ..._jit import jit, jit_parallel
-from ...codes import model_parts
-from ..analysis.observer import OBSERVER_ONLINE
-from ..analysis.online import ANALYSIS_SETTINGS, FLOAT_FIELDS, INT_FIELDS, new_state
+from ...codes import PROTOCOL_LABELS, model_parts
+from ..analysis import online, oscillatory, recovery
+from ..analysis.observer import (
+    OBSERVER_ONLINE,
+    OBSERVER_OSCILLATORY,
+    OBSERVER_RECOVERY,
+    OBSERVERS,
+    STUDY_OBSERVER,
+)
+from ..analysis.online import ANALYSIS_SETTINGS, FLOAT_FIELDS, INT_FIELDS
 from ..model.initial import case_shape, frame_from_angles, initial_state
 from ..model.layout import n_state, new_workspace
 from ..model.params import N_PARAMS
@@ -27,10 +36,14 @@ from ..ode.dense import N_DENSE
 from ..ode.registry import new_workspace as new_stepper_workspace
 from .loop import integrate
 
-#: The settings vector of a chunk, in this order: the step loop's, then the observer's.
+#: The settings vector of a chunk, in this order: the step loop's, then the observer's
+#: (:data:`SETTING_NAMES` for steady flows; :func:`setting_names` of a protocol).
 LOOP_SETTINGS = ("t_end", "rtol", "atol", "max_steps", "h_max")
 SETTING_NAMES = (*LOOP_SETTINGS, *ANALYSIS_SETTINGS)
 N_SETTINGS = len(SETTING_NAMES)
+#: The studies' observer modules, by observer code.
+_STUDY_MODULES = {OBSERVERS.index(module.__name__.rsplit(".", 1)[1]): module
+                  for module in (online, oscillatory, recovery)}
 T_END, RTOL, ATOL, MAX_STEPS, H_MAX = range(len(LOOP_SETTINGS))
 N_LOOP_SETTINGS = len(LOOP_SETTINGS)
 #: A case's initial shape, in this order: ``b/a``, ``c/a`` (1 in 2-D) and the angles theta,
@@ -42,9 +55,27 @@ CASE_SIGNATURE = types.void(types.float64[::1], types.float64[::1], types.float6
                             types.float64[::1], types.int64[::1])
 
 
-def settings_vector(settings: dict) -> np.ndarray:
-    """The settings vector of :data:`SETTING_NAMES` from a mapping holding them (and others)."""
-    return np.array([float(settings[name]) for name in SETTING_NAMES])
+def study_observer(protocol: str):
+    """The observer module analysing a study's cases under the flow protocol ``protocol``.
+
+    Its ``FLOAT_FIELDS``/``INT_FIELDS`` are the summary row of a case; its settings
+    (:func:`setting_names`) follow the step loop's.
+    """
+    if protocol not in STUDY_OBSERVER:
+        raise ValueError(f"protocol: no study analysis of {protocol!r}; expected one of "
+                         f"{', '.join(STUDY_OBSERVER)}")
+    return _STUDY_MODULES[STUDY_OBSERVER[protocol]]
+
+
+def setting_names(protocol: str = "steady") -> tuple:
+    """The names of the settings vector of a chunk under ``protocol``."""
+    module = study_observer(protocol)
+    return (*LOOP_SETTINGS, *(ANALYSIS_SETTINGS if module is online else module.SETTINGS))
+
+
+def settings_vector(settings: dict, protocol: str = "steady") -> np.ndarray:
+    """The settings vector (:func:`setting_names`) from a mapping holding them (and others)."""
+    return np.array([float(settings[name]) for name in setting_names(protocol)])
 
 
 @functools.cache
@@ -63,18 +94,70 @@ def case_kernel(model, stepper):
         ``CASE_SIGNATURE``: the case's :data:`SHAPE_NAMES`, its parameter vector, the
         chunk's settings vector and its output rows.
     """
-    dim = model_parts(model)[0]
+    dim, _, _, protocol = model_parts(model)
     n = n_state(dim)
+    observer = STUDY_OBSERVER[PROTOCOL_LABELS[protocol]]
+    if observer == OBSERVER_ONLINE:
+        return _steady_case_kernel(model, stepper, dim, n)
+    if observer == OBSERVER_OSCILLATORY:
+        return _oscillatory_case_kernel(model, stepper, dim, n)
+    return _recovery_case_kernel(model, stepper, dim, n)
+
+
+def _steady_case_kernel(model, stepper, dim, n):
+    """:func:`case_kernel` with the steady flows' observer (:mod:`..analysis.online`)."""
 
     @jit(allocates=True)
     def run_case(shape, params, settings, fout, iout):
-        state = new_state(n)
+        state = online.new_state(n)
         e, mu_lab = state[4], state[13]
         frame_from_angles(shape[2], shape[3], shape[4], e)
         case_shape(dim, shape[0], shape[1], mu_lab)
         y = np.empty(n)
         initial_state(dim, e, mu_lab, np.zeros((3, 3)), np.empty((3, 3)), y)
         integrate(stepper, OBSERVER_ONLINE, model, params, new_workspace(),
+                  new_stepper_workspace(stepper, n), (state, fout, iout),
+                  settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
+                  np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n), np.empty(n),
+                  settings[T_END], settings[RTOL], settings[ATOL], settings[H_MAX],
+                  int(settings[MAX_STEPS]), 0.0)
+
+    return run_case
+
+
+def _oscillatory_case_kernel(model, stepper, dim, n):
+    """:func:`case_kernel` with the oscillatory flows' observer (:mod:`..analysis.oscillatory`)."""
+
+    @jit(allocates=True)
+    def run_case(shape, params, settings, fout, iout):
+        state = oscillatory.new_state(n)
+        e, mu_lab = state[oscillatory.STATE_FRAME], state[oscillatory.STATE_LOG_AXES]
+        frame_from_angles(shape[2], shape[3], shape[4], e)
+        case_shape(dim, shape[0], shape[1], mu_lab)
+        y = np.empty(n)
+        initial_state(dim, e, mu_lab, np.zeros((3, 3)), np.empty((3, 3)), y)
+        integrate(stepper, OBSERVER_OSCILLATORY, model, params, new_workspace(),
+                  new_stepper_workspace(stepper, n), (state, fout, iout),
+                  settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
+                  np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n), np.empty(n),
+                  settings[T_END], settings[RTOL], settings[ATOL], settings[H_MAX],
+                  int(settings[MAX_STEPS]), 0.0)
+
+    return run_case
+
+
+def _recovery_case_kernel(model, stepper, dim, n):
+    """:func:`case_kernel` with the cessation observer (:mod:`..analysis.recovery`)."""
+
+    @jit(allocates=True)
+    def run_case(shape, params, settings, fout, iout):
+        state = recovery.new_state(n)
+        e, mu_lab = state[recovery.STATE_FRAME], state[recovery.STATE_LOG_AXES]
+        frame_from_angles(shape[2], shape[3], shape[4], e)
+        case_shape(dim, shape[0], shape[1], mu_lab)
+        y = np.empty(n)
+        initial_state(dim, e, mu_lab, np.zeros((3, 3)), np.empty((3, 3)), y)
+        integrate(stepper, OBSERVER_RECOVERY, model, params, new_workspace(),
                   new_stepper_workspace(stepper, n), (state, fout, iout),
                   settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
                   np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n), np.empty(n),
@@ -125,8 +208,8 @@ def run_batch(model, shapes, params, settings, steppers, threads=None):
         Each case's :data:`SHAPE_NAMES`.
     params : float64[n, N_PARAMS]
         Each case's parameter vector (``model.params.pack_params``).
-    settings : float64[N_SETTINGS]
-        :func:`settings_vector`.
+    settings : float64[:]
+        :func:`settings_vector` of the variant's protocol.
     steppers : int64[n]
         Each case's ``codes.STEPPER_*`` (``ode.registry.stepper_codes``).
     threads : int, optional
@@ -136,13 +219,16 @@ def run_batch(model, shapes, params, settings, steppers, threads=None):
     -------
     floats : float64[n, len(FLOAT_FIELDS)]
     ints : int64[n, len(INT_FIELDS)]
+        The fields of the variant's protocol's observer (:func:`study_observer`;
+        :data:`FLOAT_FIELDS`, :data:`INT_FIELDS` for steady flows).
     """
+    module = study_observer(PROTOCOL_LABELS[model_parts(int(model))[3]])
     shapes = np.asarray(shapes, dtype=np.float64).reshape(-1, N_SHAPE)
     params = np.asarray(params, dtype=np.float64).reshape(-1, N_PARAMS)
     steppers = np.asarray(steppers, dtype=np.int64).reshape(-1)
     n = len(shapes)
-    fout = np.full((n, len(FLOAT_FIELDS)), np.nan)
-    iout = np.zeros((n, len(INT_FIELDS)), dtype=np.int64)
+    fout = np.full((n, len(module.FLOAT_FIELDS)), np.nan)
+    iout = np.zeros((n, len(module.INT_FIELDS)), dtype=np.int64)
     settings = np.array(settings, dtype=np.float64, order="C")
     previous = numba.get_num_threads()
     if threads is not None:
@@ -167,4 +253,4 @@ def run_batch(model, shapes, params, settings, steppers, threads=None):
 
 __all__ = ["CASE_SIGNATURE", "FLOAT_FIELDS", "INT_FIELDS", "N_SETTINGS", "N_SHAPE",
            "SETTING_NAMES", "SHAPE_NAMES", "case_kernel", "parallel_runner", "run_batch",
-           "settings_vector"]
+           "setting_names", "settings_vector", "study_observer"]
