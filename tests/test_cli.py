@@ -20,8 +20,9 @@ import pyarrow.parquet as pq
 import pytest
 
 import softparticles
-from softparticles import engine
+from softparticles import settings
 from softparticles.cli import SIMULATE_METHODS, build_parser, main
+from softparticles.study import evaluate as evaluation
 from study_fakes import fake_evaluate
 
 SRC = Path(softparticles.__file__).resolve().parents[1]
@@ -58,7 +59,7 @@ def no_kernel(*args, **kwargs):
 def study(tmp_path, monkeypatch):
     """A study file in a fresh working directory, with the fake evaluate injected."""
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(engine, "evaluate_chunk", fake_evaluate)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", fake_evaluate)
     path = tmp_path / "study.toml"
     path.write_text(STUDY)
     return path
@@ -179,7 +180,7 @@ def test_simulate_defaults_are_the_apis():
         if name in defaults and name not in ("G", "flow"):
             assert defaults[name] == parameter.default, name
     assert defaults["flow"] == inspect.signature(simulate).parameters["flow"].default
-    assert set(SIMULATE_METHODS) == set(engine.METHODS)
+    assert set(SIMULATE_METHODS) == set(settings.METHODS)
 
 
 def test_simulate_takes_the_apis_options(tmp_path, capsys):
@@ -260,7 +261,7 @@ TWO_FLOWS = STUDY.replace("theta0_deg = [0.0, 45.0]",
 def test_a_plot_section_that_cannot_be_drawn_is_refused_before_the_run(text, message, study,
                                                                        tmp_path, capsys,
                                                                        monkeypatch):
-    monkeypatch.setattr(engine, "evaluate_chunk", no_kernel)
+    monkeypatch.setattr(evaluation, "evaluate_chunk", no_kernel)
     study.write_text(text.replace(
         "G = { log = [0.01, 10.0], n = 6 }\naspect_b = { linear = [0.2, 1.0], n = 4 }",
         "G = { log = [0.01, 10.0] }\naspect_b = { linear = [0.2, 1.0] }")
@@ -296,8 +297,8 @@ def test_dry_run_writes_nothing(study, tmp_path, capsys):
                     "provided by the study engine (not on this branch yet)")
     assert main(["run", str(study), "--dry-run", "--no-progress"]) == 0
     out = capsys.readouterr().out
-    assert "48 cases in 3 chunks of 16" in out and "nothing was written" in out
-    assert "run time" in out and "disk size" in out
+    assert "48 in 3 chunks of 16" in out and "nothing (dry run)" in out
+    assert "time" in out and "disk" in out
     assert not (tmp_path / "results").exists()
 
 
@@ -311,7 +312,7 @@ def test_verify_names_every_bad_file(study, tmp_path, capsys):
     out = tmp_path / "results"
     capsys.readouterr()
     assert main(["verify", str(out)]) == 0
-    assert "ok" in capsys.readouterr().out
+    assert ": complete: 48 of 48 cases verified" in capsys.readouterr().out
     parts = sorted(out.glob("part-*.parquet"))
     for part in (parts[0], parts[2]):
         data = bytearray(part.read_bytes())
@@ -409,10 +410,10 @@ import sys
 
 if __name__ == "__main__":
     signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal
-    from softparticles import engine
+    from softparticles.study import evaluate
     import test_cli
 
-    engine.evaluate_chunk = test_cli.slow_evaluate  # the workers import it by name
+    evaluate.evaluate_chunk = test_cli.slow_evaluate  # the workers import it by name
     from softparticles.cli import main
     sys.exit(main(sys.argv[1:]))
 """

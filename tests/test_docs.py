@@ -7,14 +7,9 @@ columns and settings.
 import re
 from pathlib import Path
 
-from softparticles.engine import (
-    CASE_COLUMNS,
-    CLASSIFICATION_DEFAULTS,
-    PROTOCOL_CASE_COLUMNS,
-    PROTOCOL_CLASSIFICATION_DEFAULTS,
-    PROTOCOL_SUMMARY_COLUMNS,
-    SUMMARY_COLUMNS,
-)
+from softparticles.engine import CASE_COLUMNS, CLASSIFICATION_DEFAULTS, SUMMARY_COLUMNS
+from softparticles.settings import PROTOCOL_CLASSIFICATION_DEFAULTS
+from softparticles.study.schema import PROTOCOL_CASE_COLUMNS, PROTOCOL_SUMMARY_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")

@@ -7,12 +7,12 @@ names below are imported lazily, on first access (``dir(softparticles)`` lists t
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 #: Public name -> the module that defines it (imported on first access).
 _LAZY = {
     "simulate": "api", "AngleUnitWarning": "api", "IntegrationWarning": "api",
-    "run_study": "study", "load": "study",
+    "run_study": "workflow", "load": "study",
     "steady_state": "steady", "steady_state_curve": "steady", "neutral_G": "steady",
     "ContinuationError": "steady", "SteadyBranchWarning": "steady",
     "roscoe_steady_state": "roscoe",

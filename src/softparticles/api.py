@@ -9,9 +9,22 @@ import numpy as np
 import pandas as pd
 
 from . import checks
+from .codes import PROTOCOL_LABELS, STATUS_LABELS, model_code
+from .compilation import announce, compiling_message, trajectory_kernel_state
 from .flows import resolve_flow
+from .settings import METHODS, STEPPER_LABELS, stepper_codes, stiff_threshold
 
 SHAPE_TENSOR_METHODS = {"closed_form": 0, "quadrature": 1}
+#: Most output times of one trajectory: each takes about 1 kB while the table is built.
+MAX_OUTPUT_TIMES = 1_000_000
+
+
+def output_times(count: int, name: str) -> int:
+    """``count`` output times, refused beyond :data:`MAX_OUTPUT_TIMES` (before allocating)."""
+    if count > MAX_OUTPUT_TIMES:
+        raise ValueError(f"{name}: at most {MAX_OUTPUT_TIMES:,} output times (each takes about "
+                         f"1 kB of memory while the table is built), got {count:,}")
+    return count
 
 
 class IntegrationWarning(UserWarning):
@@ -134,7 +147,7 @@ def simulate(
         relaxation at small G) or ``"auto"``: rodas4 when ``G < stiff_below_G``, else dop853 —
         the same rule as the batch engine.
     stiff_below_G : float, optional
-        Threshold of ``"auto"``; by default ``softparticles.engine.STIFF_BELOW_G[dim]`` (0.01
+        Threshold of ``"auto"``; by default ``softparticles.settings.STIFF_BELOW_G[dim]`` (0.01
         in 2-D, 0.003 in 3-D: the measured break-even of RODAS4 and DOP853).
     protocol : str
         Time dependence ``g(t)`` of the flow: ``"steady"`` (g = 1 from t = 0), ``"oscillatory"``
@@ -159,51 +172,35 @@ def simulate(
         ``method`` (the stepper used), ``protocol``, ``omega`` and ``t_off`` (None where the
         protocol has none).
     """
-    from .codes import (
-        METHODS,
-        PROTOCOL_LABELS,
-        STATUS_LABELS,
-        STEPPER_LABELS,
-        model_code,
-        stiff_threshold,
-    )
-    from .kernels.drivers.trajectory import N_OBSERVABLES, integrate_trajectory
-    from .kernels.model.params import pack_params
-    from .kernels.ode.registry import stepper_codes
-
+    # Every argument is checked before the kernels are imported or compiled, with the rules
+    # (and messages) of the study spec's fields: softparticles.checks.
     dim = checks.dimension(dim)
     G = checks.positive_float(G, "G")
     l0 = resolve_flow(flow, lam, velocity_gradient, dim)
     axes = checks.semi_axes(np.ones(dim) if axes is None else axes, dim)
     frame = _initial_frame(orientation, orientation_deg, dim)
     t_end = checks.positive_float(t_end, "t_end")
-    rtol = checks.positive_float(rtol, "rtol")
+    rtol = checks.relative_tolerance(rtol, "rtol")
     atol = checks.positive_float(atol, "atol")
-    if rtol < 1e-14:
-        raise ValueError(f"rtol: below 1e-14 is beyond double precision, got {rtol}")
-    h_max = float(h_max)
-    if not h_max > 0.0:
-        raise ValueError(f"h_max: must be > 0, got {h_max}")
+    h_max = checks.step_limit(h_max, "h_max")
     max_steps = checks.positive_int(max_steps, "max_steps")
     omega, t_off = checks.protocol_parameters(protocol, omega, strain_amplitude, t_off, t_end)
-    if shape_tensors not in SHAPE_TENSOR_METHODS:
-        raise ValueError(
-            f"shape_tensors: expected one of {', '.join(SHAPE_TENSOR_METHODS)}, "
-            f"got {shape_tensors!r}"
-        )
-    if method not in METHODS:
-        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    shape_tensors = checks.choice(shape_tensors, "shape_tensors", tuple(SHAPE_TENSOR_METHODS))
+    if shape_tensors == "quadrature" and dim == 2:
+        raise ValueError("shape_tensors: 'quadrature' integrates over the sphere and is 3-D "
+                         "only; use 'closed_form' with dim=2")
+    method = checks.choice(method, "method", METHODS)
     if stiff_below_G is not None:
         stiff_below_G = checks.nonnegative_float(stiff_below_G, "stiff_below_G")
-    stiff_below_G = stiff_threshold(stiff_below_G, dim)
-    stepper = int(stepper_codes(method, G, stiff_below_G))
+    stepper = int(stepper_codes(method, G, stiff_threshold(stiff_below_G, dim)))
     method = STEPPER_LABELS[stepper]
     extra_row = False  # t_end appended to t_eval only to integrate that far, not reported
     if t_eval is None:
-        n_out = checks.positive_int(n_out, "n_out")
+        n_out = output_times(checks.positive_int(n_out, "n_out"), "n_out")
         t_out = np.linspace(0.0, t_end, max(n_out, 2))
     else:
-        t_out = np.asarray(t_eval, dtype=float).reshape(-1)
+        t_out = checks.real_array(t_eval, "t_eval", "an array of times").reshape(-1)
+        output_times(t_out.size, "t_eval")
         if t_out.size == 0 or not np.all(np.isfinite(t_out)):
             raise ValueError("t_eval: must be a non-empty array of finite times")
         if np.any(np.diff(t_out) < 0.0) or t_out[0] < 0.0 or t_out[-1] > t_end:
@@ -217,6 +214,14 @@ def simulate(
         if np.min(np.linalg.eigvalsh(finger)) <= 0.0:
             raise ValueError("tau0: I + G tau0 must be positive definite (a neo-Hookean stress)")
 
+    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors],
+                       protocol=PROTOCOL_LABELS.index(protocol))
+    if trajectory_kernel_state(model, stepper) == "compile":  # say so once, before the wait
+        announce(("trajectory", model, stepper),
+                 compiling_message(f"{dim}-D trajectory kernel", [method]))
+    from .kernels.drivers.trajectory import N_OBSERVABLES, integrate_trajectory
+    from .kernels.model.params import pack_params
+
     y0, mu0 = initial_state(dim, axes, frame, tau0)
     n_state = y0.size
     m = t_out.size
@@ -227,8 +232,6 @@ def simulate(
     theta_out = np.full(m, np.nan)
     obs_out = np.full((m, N_OBSERVABLES), np.nan)
     stats = np.zeros(4, dtype=np.int64)
-    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors],
-                       protocol=PROTOCOL_LABELS.index(protocol))
     params = pack_params(G, l0, **({} if omega is None else {"omega": omega}),
                          **({} if t_off is None else {"t_off": t_off}))
     status = integrate_trajectory(
