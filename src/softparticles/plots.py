@@ -752,10 +752,10 @@ def check_plot_section(spec: dict) -> None:
 def _check_grid_slice(spec: dict, plot: dict) -> None:
     """On a grid, parameters other than x, y, facet must be fixed (or one auto facet)."""
     from .study.sampling import grid_shape
-    from .study.spec import NUMERIC_AXES
+    from .study.spec import grid_axis_names
 
-    lengths = dict(zip((*NUMERIC_AXES[spec["study"]["dim"]], "flow"), grid_shape(spec),
-                       strict=True))
+    lengths = dict(zip(grid_axis_names(spec["parameters"], spec["study"]["dim"]),
+                       grid_shape(spec), strict=True))
     used = {plot["x"], plot["y"], plot.get("facet")}
     if used & {"flow", "lam"}:  # the flow axis sets both
         used |= {"flow"}

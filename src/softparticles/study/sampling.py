@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from ..flows import mixed_velocity_gradients, resolve_flow
-from .schema import CASE_NAMES
+from .schema import CASE_NAMES, PROTOCOL_CASE_COLUMNS
 from .spec import (
     MAX_CASES,
     RATIO_AXES,
@@ -379,4 +379,12 @@ def case_frame(ids, values: dict, flows, lams, gradients) -> pd.DataFrame:
     ratios = [ratio for ratio in RATIO_AXES if ratio in values]
     for ratio in ratios:
         columns[ratio] = np.asarray(values[ratio], dtype=float)
-    return pd.DataFrame({name: columns[name] for name in (*CASE_NAMES, *ratios)})
+    # The flow protocol's columns (schema.PROTOCOL_CASE_COLUMNS), of a study that has one:
+    # its axes are among the values (spec.case_values).
+    protocol = ("oscillatory" if "omega" in values else "cessation" if "t_off" in values
+                else "steady")
+    extra = [name for name, *_ in PROTOCOL_CASE_COLUMNS[protocol]]
+    for name in extra:
+        columns[name] = (pd.array([protocol] * m, dtype="string") if name == "protocol" else
+                         np.broadcast_to(np.asarray(values[name], dtype=float), (m,)).copy())
+    return pd.DataFrame({name: columns[name] for name in (*CASE_NAMES, *ratios, *extra)})

@@ -121,6 +121,39 @@ A grid therefore never repeats a case: a shear case is not multiplied by the lam
 For random/sobol, a case first picks one of the names or matrices uniformly, and a mixed case
 then draws its lam.
 
+Flow protocols
+~~~~~~~~~~~~~~
+``protocol`` (one string, default ``"steady"``) gives the far field a time dependence,
+``L0(t) = g(t) L_hat`` with ``L_hat`` the flow axis's gradient at unit rate (the physics, the
+columns and the settings: ``docs/time-dependent-flows.md``)::
+
+    [parameters]
+    protocol = "oscillatory"      # "steady" (g = 1), "oscillatory" (g = cos(omega t)) or
+                                  # "cessation" (g = 1 until t_off, then 0)
+    strain_amplitude = { log = [1e-2, 10.0], n = 31 }   # gamma_0 = 1/omega, > 0; or instead
+    # omega = { log = [0.1, 100.0], n = 31 }            # angular frequency, in rate units
+    De = { log = [1e-2, 1e2], n = 41 }                  # Deborah number omega G, instead of
+                                                        # G (then G = De / omega per case)
+    # t_off = 40.0                # cessation only (required there): > 0 and <= t_end
+
+    [integration]
+    t_end = inf                   # an oscillatory study may run until max_cycles
+
+    [classification]              # the protocol's own settings (defaults:
+    transient_cycles = 3          # softparticles.settings.PROTOCOL_CLASSIFICATION_DEFAULTS):
+    max_cycles = 500              # oscillatory: transient_cycles, max_cycles, periodic_tol,
+    periodic_tol = 1e-5           # max_aspect, early_stop; cessation: rest_tol, max_aspect,
+                                  # early_stop
+
+* ``oscillatory``: exactly one of ``omega`` and ``strain_amplitude`` (its reciprocal), and one
+  of ``G`` and ``De``; the case table has ``protocol``, ``omega``, ``strain_amplitude`` and
+  ``De`` after the other case columns, whichever were given.
+* ``cessation``: ``t_off``; the case table has ``protocol`` and ``t_off``.
+* The protocol's axes follow the numeric axes in grid order (``G`` or ``De`` keeps the place
+  of G), and can be plotted like any other; they cannot be refined. The summary columns are
+  the protocol's (``softparticles.study.schema.PROTOCOL_SUMMARY_COLUMNS``). A steady study
+  has none of these keys or columns: its spec, hash and schema are those it always had.
+
 Sampling and case order
 ~~~~~~~~~~~~~~~~~~~~~~~
 ``grid`` is the cartesian product of the axes in the fixed order ``G, aspect_b, aspect_c,
@@ -224,9 +257,14 @@ import numpy as np
 
 from .. import checks
 from ..flows import check_velocity_gradient, resolve_flow
-from ..settings import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS, stiff_threshold
+from ..settings import (
+    INTEGRATION_DEFAULTS,
+    PROTOCOL_CLASSIFICATION_DEFAULTS,
+    STUDY_PROTOCOLS,
+    stiff_threshold,
+)
 from ..settings import METHODS as STEPPER_METHODS
-from .schema import CASE_COLUMNS, SUMMARY_COLUMNS
+from .schema import CASE_COLUMNS, PROTOCOL_CASE_COLUMNS, PROTOCOL_SUMMARY_COLUMNS, SUMMARY_COLUMNS
 
 try:
     import tomllib
@@ -258,8 +296,13 @@ RATIO_AXES = {"a_over_b": "aspect_b", "a_over_c": "aspect_c"}
 #: Axes that may be tied to another of their group (``aspect_c = "aspect_b"``): a tied axis
 #: takes that axis's value in every case instead of being an axis of its own.
 TIE_GROUPS = (("aspect_b", "aspect_c"), ("theta0_deg", "phi0_deg", "psi0_deg"))
+#: The parameter axes of each flow protocol (``parameters.protocol``), after the numeric axes
+#: in grid order: one of each tuple (``omega`` or its reciprocal ``strain_amplitude``).
+PROTOCOL_AXES = {"steady": (), "oscillatory": (("omega", "strain_amplitude"),),
+                 "cessation": (("t_off",),)}
 PARAMETER_KEYS = ("G", "aspect_b", "aspect_c", "a_over_b", "a_over_c", "theta0_deg",
-                  "phi0_deg", "psi0_deg", "flow", "lam", "velocity_gradient")
+                  "phi0_deg", "psi0_deg", "flow", "lam", "velocity_gradient", "protocol",
+                  "omega", "strain_amplitude", "De", "t_off")
 AXIS_DEFAULTS = {"aspect_b": 1.0, "aspect_c": 1.0, "theta0_deg": 0.0, "phi0_deg": 0.0,
                  "psi0_deg": 0.0}
 #: What a 2-D study lacks, for the error message when a 3-D-only axis is set.
@@ -314,15 +357,23 @@ def _ratio(value, name: str) -> float:
 
 AXIS_RULES = {"G": _positive, "aspect_b": _positive, "aspect_c": _positive,
               "a_over_b": _ratio, "a_over_c": _ratio, "theta0_deg": _finite,
-              "phi0_deg": _finite, "psi0_deg": _finite, "lam": _lam}
-INTEGRATION_RULES = {"t_end": _positive, "rtol": checks.relative_tolerance, "atol": _positive,
+              "phi0_deg": _finite, "psi0_deg": _finite, "lam": _lam, "omega": _positive,
+              "strain_amplitude": _positive, "De": _positive, "t_off": _positive}
+# t_end may be inf in an oscillatory study only (validate).
+INTEGRATION_RULES = {"t_end": checks.step_limit, "rtol": checks.relative_tolerance,
+                     "atol": _positive,
                      "max_steps": checks.positive_int, "h_max": checks.step_limit,
                      "method": _method,
                      "stiff_below_G": _stiff_below_g}
 CLASSIFICATION_RULES = {"transient": _nonnegative, "periods": checks.positive_int,
                         "steady_tol": _positive, "steady_hold": _nonnegative,
                         "max_aspect": _max_aspect, "min_amplitude": _nonnegative,
-                        "early_stop": checks.boolean}
+                        "early_stop": checks.boolean,
+                        # oscillatory
+                        "transient_cycles": checks.nonnegative_int,
+                        "max_cycles": checks.positive_int, "periodic_tol": _positive,
+                        # cessation
+                        "rest_tol": _positive}
 
 
 def _renamed(exc: ValueError, field: str) -> ValueError:
@@ -584,7 +635,13 @@ def _parameters(raw, dim: int, method: str) -> dict:
     if raw is None:
         raise ValueError("parameters: missing section; parameters.G is required")
     _check_keys(raw, PARAMETER_KEYS, "parameters")
-    if "G" not in raw:
+    protocol = checks.choice(raw.get("protocol", "steady"), "parameters.protocol",
+                             STUDY_PROTOCOLS)
+    protocol_axes = _protocol_axes(raw, protocol, method)
+    if "De" in protocol_axes:
+        raw = {name: value for name, value in raw.items() if name != "De"}
+        raw["G"] = protocol_axes.pop("De")  # validated; marked below
+    elif "G" not in raw:
         raise ValueError("parameters.G: required (viscous/elastic stress ratio, > 0)")
     if dim == 2:
         for name, missing in _NOT_IN_2D.items():
@@ -608,8 +665,50 @@ def _parameters(raw, dim: int, method: str) -> dict:
             out[name] = _tie(name, value, raw, dim)
         else:
             out[name] = _axis(value, f"parameters.{name}", method, AXIS_RULES[name])
+    if protocol_axes.get("De_given"):
+        del protocol_axes["De_given"]
+        out["De"] = out.pop("G")
     out.update(_flow_axis(raw, dim, method))
+    if protocol != "steady":  # steady specs (and their hashes) stay as they were
+        out["protocol"] = protocol
+        out.update(protocol_axes)
     return out
+
+
+def _protocol_axes(raw: Mapping, protocol: str, method: str) -> dict:
+    """The validated axes of the flow protocol (see "Flow protocols" in the module docstring).
+
+    ``De`` (oscillatory, instead of G) comes back under its name with ``De_given`` set.
+    """
+    given = [name for group in PROTOCOL_AXES[protocol] for name in group]
+    for name in ("omega", "strain_amplitude", "t_off", "De"):
+        if name in raw and name not in given and not (name == "De" and protocol ==
+                                                      "oscillatory"):
+            takes = next(p for p, groups in PROTOCOL_AXES.items()
+                         if any(name in g for g in groups)) if name != "De" else "oscillatory"
+            raise ValueError(f"parameters.{name}: only the {takes} protocol takes {name}; set "
+                             f"parameters.protocol = {takes!r}")
+    out = {}
+    for group in PROTOCOL_AXES[protocol]:
+        present = [name for name in group if name in raw]
+        if len(present) != 1:
+            names = " or ".join(group)
+            raise ValueError(f"parameters.{group[0]}: the {protocol} protocol takes "
+                             f"{names}{', one of them' if len(group) > 1 else ''}")
+        name = present[0]
+        out[name] = _axis(raw[name], f"parameters.{name}", method, AXIS_RULES[name])
+    if "De" in raw:
+        if "G" in raw:
+            raise ValueError("parameters.De: gives G = De / omega; set G or De, not both")
+        out["De"] = _axis(raw["De"], "parameters.De", method, AXIS_RULES["De"])
+        out["De_given"] = True
+    return out
+
+
+def protocol_axis_names(params: Mapping) -> tuple[str, ...]:
+    """The protocol's axes a validated study gives, in grid order (after the numeric axes)."""
+    protocol = params.get("protocol", "steady")
+    return tuple(name for group in PROTOCOL_AXES[protocol] for name in group if name in params)
 
 
 _RATIO_OF = {axis: ratio for ratio, axis in RATIO_AXES.items()}
@@ -647,9 +746,22 @@ def sampled_axes(params: Mapping, dim: int) -> tuple[str, ...]:
     for name in NUMERIC_AXES[dim]:
         if _RATIO_OF.get(name) in params:
             out.append(_RATIO_OF[name])
+        elif name == "G" and "De" in params:
+            out.append("De")
         elif not isinstance(params[name], str):
             out.append(name)
-    return tuple(out)
+    return (*out, *protocol_axis_names(params))
+
+
+def grid_axis_names(params: Mapping, dim: int) -> tuple[str, ...]:
+    """The names of a grid's axes in grid order, as the plots address them.
+
+    :data:`NUMERIC_AXES` (an axis given as a ratio or tied keeps its name; G given as ``De``
+    is ``De``), the protocol's axes, then ``flow``.
+    """
+    numeric = tuple("De" if name == "G" and "De" in params else name
+                    for name in NUMERIC_AXES[dim])
+    return (*numeric, *protocol_axis_names(params), "flow")
 
 
 def ratio_columns(params: Mapping) -> tuple[str, ...]:
@@ -670,6 +782,16 @@ def case_values(params: Mapping, dim: int, sampled: Mapping) -> dict:
     for name in NUMERIC_AXES[dim]:
         if name in params and isinstance(params[name], str):
             values[name] = values[params[name]]
+    if params.get("protocol") == "oscillatory":
+        # omega or its reciprocal strain_amplitude; G or the Deborah number De = omega G.
+        if "omega" in values:
+            values["strain_amplitude"] = 1.0 / np.asarray(values["omega"], dtype=float)
+        else:
+            values["omega"] = 1.0 / np.asarray(values["strain_amplitude"], dtype=float)
+        if "De" in values:
+            values["G"] = np.asarray(values["De"], dtype=float) / values["omega"]
+        else:
+            values["De"] = values["omega"] * np.asarray(values["G"], dtype=float)
     return values
 
 
@@ -703,12 +825,13 @@ def _settings(raw: Mapping, section: str, defaults: Mapping, rules: Mapping) -> 
             for key, default in defaults.items()}
 
 
-def _plot(raw, extra_columns=()) -> dict | None:
+def _plot(raw, extra_columns=(), protocol="steady") -> dict | None:
     """The optional [plot] section: a phase diagram drawn after the run."""
     if raw is None:
         return None
     _check_keys(raw, (*PLOT_DEFAULTS, *PLOT_SWITCHES), "plot")
-    columns = [c[0] for c in (*CASE_COLUMNS, *SUMMARY_COLUMNS)] + list(extra_columns)
+    columns = [c[0] for c in (*CASE_COLUMNS, *PROTOCOL_CASE_COLUMNS[protocol],
+                              *PROTOCOL_SUMMARY_COLUMNS[protocol])] + list(extra_columns)
     out = {}
     for key in PLOT_SWITCHES:
         if key in raw:
@@ -787,15 +910,30 @@ def validate(raw: Mapping) -> dict:
                             INTEGRATION_RULES)
     # The dimension's default, stored explicitly (it selects the stepper of every case).
     integration["stiff_below_G"] = stiff_threshold(integration["stiff_below_G"], study["dim"])
+    protocol = parameters.get("protocol", "steady")
+    if protocol != "oscillatory" and not math.isfinite(integration["t_end"]):
+        raise ValueError("integration.t_end: must be finite (only an oscillatory study may run "
+                         "until classification.max_cycles), got inf")
     classification = _settings(raw.get("classification", {}), "classification",
-                               CLASSIFICATION_DEFAULTS, CLASSIFICATION_RULES)
-    if classification["transient"] >= integration["t_end"]:
+                               PROTOCOL_CLASSIFICATION_DEFAULTS[protocol], CLASSIFICATION_RULES)
+    if protocol == "steady" and classification["transient"] >= integration["t_end"]:
         raise ValueError(f"classification.transient: must be < integration.t_end "
                          f"({integration['t_end']}), got {classification['transient']}")
+    if protocol == "cessation":
+        _check_t_off(parameters["t_off"], integration["t_end"])
     return {"study": study, "parameters": parameters, "sampling": sampling,
             "integration": integration, "classification": classification,
             "output": _output(raw.get("output", {})),
-            "plot": _plot(raw.get("plot"), ratio_columns(parameters))}
+            "plot": _plot(raw.get("plot"), ratio_columns(parameters), protocol)}
+
+
+def _check_t_off(axis, t_end: float) -> None:
+    """Every t_off of a cessation study lies before t_end."""
+    high = axis[next(k for k in ("linear", "log") if k in axis)][1] if isinstance(
+        axis, Mapping) else max(axis)
+    if high > t_end:
+        raise ValueError(f"parameters.t_off: must not exceed integration.t_end ({t_end}), "
+                         f"got {high}")
 
 
 def read_spec(source) -> tuple[dict, str]:
@@ -927,6 +1065,13 @@ def describe(spec: dict) -> list[tuple[str, str]]:
         elif isinstance(params.get(name), str):
             lines.append((name, f"same as {params[name]} in every case"))
         elif name in params:
+            lines.append((name, _describe_axis(params[name], method, name in refined)))
+    if "De" in params:
+        lines.append(("De", _describe_axis(params["De"], method, "De" in refined)
+                      + " (G = De / omega)"))
+    if "protocol" in params:
+        lines.append(("protocol", params["protocol"]))
+        for name in protocol_axis_names(params):
             lines.append((name, _describe_axis(params[name], method, name in refined)))
     flows = list(params["flow"])
     if "velocity_gradient" in params:
