@@ -61,20 +61,20 @@ def test_oscillatory_specs_are_checked(parameters, message):
 
 
 def test_protocol_keys_and_settings_belong_to_their_protocol():
-    with pytest.raises(ValueError, match="parameters.omega: only the oscillatory protocol"):
+    with pytest.raises(ValueError, match=r"parameters.omega: only the oscillatory protocol"):
         validate({**STEADY, "parameters": {"G": 1.0, "omega": 2.0}})
-    with pytest.raises(ValueError, match="parameters.protocol: "):
+    with pytest.raises(ValueError, match=r"parameters.protocol: "):
         validate({**STEADY, "parameters": {"G": 1.0, "protocol": "rest"}})
-    with pytest.raises(ValueError, match="integration.t_end: must be finite"):
+    with pytest.raises(ValueError, match=r"integration.t_end: must be finite"):
         validate({**STEADY, "integration": {"t_end": math.inf}})
-    with pytest.raises(ValueError, match="classification.periods"):
+    with pytest.raises(ValueError, match=r"classification.periods"):
         validate({**oscillatory(G=1.0, omega=1.0), "classification": {"periods": 3}})
     cessation = {"study": {"name": "c", "dim": 3},
                  "parameters": {"G": 1.0, "protocol": "cessation", "t_off": [5.0, 50.0]},
                  "integration": {"t_end": 40.0}}
-    with pytest.raises(ValueError, match="parameters.t_off: must not exceed integration.t_end"):
+    with pytest.raises(ValueError, match=r"parameters.t_off: must not exceed integration.t_end"):
         validate(cessation)
-    with pytest.raises(ValueError, match="parameters.t_off: the cessation protocol takes t_off"):
+    with pytest.raises(ValueError, match=r"parameters.t_off: the cessation protocol takes t_off"):
         validate({**cessation, "parameters": {"G": 1.0, "protocol": "cessation"}})
     spec = validate({**cessation, "integration": {"t_end": 60.0},
                      "classification": {"rest_tol": 1e-6}})
