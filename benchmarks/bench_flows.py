@@ -32,16 +32,24 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_throughput import case_table, measure, workload  # sibling module
 
-SIZES = {2: 3000, 3: 800}
+SIZES = {2: 8000, 3: 2000}
 
 
 def steady(label: str, sizes=SIZES) -> dict:
-    """cases/s of the W2 and W3 workloads, 2 threads."""
+    """cases/s of the W2 and W3 workloads, 2 threads; and the process's CPU seconds.
+
+    The CPU time (all threads) is less sensitive than the wall time to other jobs on the
+    machine, which take cores but not this process's CPU time.
+    """
     out = {"label": label, "load": os.getloadavg()[0]}
     for dim, n in sizes.items():
         cases = workload(dim, n)
+        measure(dim, cases.iloc[:2], 2)  # compile or load the cache
+        cpu = time.process_time()
         wall, result = measure(dim, cases, 2)
-        out[f"W{dim}"] = {"cases": n, "wall": wall, "rate": n / wall,
+        cpu = time.process_time() - cpu
+        out[f"W{dim}"] = {"cases": n, "wall": wall, "rate": n / wall, "cpu": cpu,
+                          "cpu_ms_per_case": 1e3 * cpu / n,
                           "rhs_per_case": float(result["n_rhs"].mean())}
     return out
 

@@ -32,6 +32,7 @@ import pandas as pd
 from .datasets import specs_of
 from .engine import CASE_COLUMNS, REGIME_LABELS, STATUS_LABELS, SUMMARY_COLUMNS
 from .study.refine import COORDINATE_COLUMNS, Lattice, boundary_pairs
+from .study.schema import PROTOCOL_CASE_COLUMNS, PROTOCOL_SUMMARY_COLUMNS
 
 
 class PlotWarning(UserWarning):
@@ -50,7 +51,11 @@ REGIME_COLORS = {
 NAN_COLOR = "#E4E4E4"
 BOUNDARY_STYLE = {"color": "black", "linewidth": 0.9}
 #: Case parameters: the columns that can vary across a study.
-PARAMETERS = ("G", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg", "psi0_deg", "flow", "lam")
+PARAMETERS = ("G", "aspect_b", "aspect_c", "theta0_deg", "phi0_deg", "psi0_deg", "flow", "lam",
+              "omega", "strain_amplitude", "De", "t_off")
+#: Parameters of an oscillatory study that depend on each other: ``strain_amplitude = 1/omega``
+#: and ``De = omega G``, so any two of G, De and the frequency fix the third.
+_FREQUENCY = frozenset({"omega", "strain_amplitude"})
 #: Readable axis labels; other columns get their name and units.
 LABELS = {
     "G": "G",
@@ -78,8 +83,18 @@ LABELS = {
     "theta_amp": "θ amplitude (rad)",
     "theta_rate": "dθ/dt (mean, rad/time)",
     "aspect_max": "largest a_max/a_min",
+    "omega": "ω (rate)",
+    "strain_amplitude": "strain amplitude γ₀",
+    "De": "De = ω G",
+    "t_off": "t_off (1/rate)",
+    "eta_prime": "η' (intrinsic)",
+    "eta_double_prime": "η'' (intrinsic)",
+    "I3_I1": "I₃/I₁",
+    "recovery_time": "recovery time (1/rate)",
 }
-_UNITS = {name: units for name, _, units, _ in (*CASE_COLUMNS, *SUMMARY_COLUMNS)}
+_UNITS = {name: units for name, _, units, _ in (
+    *CASE_COLUMNS, *SUMMARY_COLUMNS, *(c for cs in PROTOCOL_CASE_COLUMNS.values() for c in cs),
+    *(c for cs in PROTOCOL_SUMMARY_COLUMNS.values() for c in cs))}
 AUTO_FACET_MAX = 6  # facet automatically on one leftover parameter with at most this many values
 MAX_FACETS = 24
 LOG_DECADES = 2.0  # log axis when positive values span more than this many decades
@@ -245,7 +260,16 @@ def _checked_log(values: pd.Series, log, name: str) -> bool:
 
 
 def _varied(df: pd.DataFrame, exclude) -> list[str]:
-    """Parameters (other than ``exclude``) that take more than one value in ``df``."""
+    """Parameters (other than ``exclude``) that take more than one value in ``df``.
+
+    Parameters that ``exclude`` determines are not counted: omega and strain_amplitude fix each
+    other, and two of G, De and the frequency fix the third.
+    """
+    exclude = set(exclude)
+    if exclude & _FREQUENCY:
+        exclude |= _FREQUENCY
+    if ("G" in exclude) + ("De" in exclude) + bool(exclude & _FREQUENCY) >= 2:
+        exclude |= {"G", "De", *_FREQUENCY}
     return [p for p in PARAMETERS
             if p in df.columns and p not in exclude and df[p].nunique(dropna=False) > 1]
 
