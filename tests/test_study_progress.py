@@ -107,6 +107,28 @@ def test_nothing_is_said_when_the_kernels_are_compiled_or_cached(monkeypatch):
         assert progress.compile_notice(spec, cases) is None
 
 
+def test_the_notice_asks_about_the_kernel_of_the_studys_protocol(monkeypatch):
+    # An oscillatory study runs another model variant than a steady one: a cached steady
+    # kernel must not hide the oscillatory kernel's compilation.
+    from softparticles.codes import PROTOCOL_LABELS, model_code
+
+    raw = {**TINY_STUDY, "parameters": {**TINY_STUDY["parameters"], "protocol": "oscillatory",
+                                        "omega": 2.0}}
+    spec, _ = read_spec(raw)
+    cases = sampling.chunk_cases(spec, 0)
+    oscillatory = model_code(spec["study"]["dim"],
+                             protocol=PROTOCOL_LABELS.index("oscillatory"))
+    asked = []
+
+    def state(model, stepper):
+        asked.append(model)
+        return "compile" if model == oscillatory else "cache"
+
+    monkeypatch.setattr(compilation, "batch_kernel_state", state)
+    assert "compiling the 2-D study kernel" in progress.compile_notice(spec, cases)
+    assert set(asked) == {oscillatory}
+
+
 def test_announce_says_it_once_and_only_to_someone_watching(monkeypatch, capsys, caplog):
     monkeypatch.setattr(compilation, "_announced", set())
     monkeypatch.setattr(compilation, "interactive", lambda: False)

@@ -16,8 +16,9 @@ import sys
 import time
 
 from .. import compilation
-from ..codes import model_code
+from ..codes import PROTOCOL_LABELS, model_code
 from ..settings import STEPPER_LABELS, stepper_of
+from .schema import protocol_of
 
 #: Seconds between two plain progress lines (when stderr is not a terminal).
 LINE_INTERVAL = 10.0
@@ -164,8 +165,9 @@ def compile_notice(spec: dict, cases) -> str | None:
     names = sorted(set(stepper_of(cases["G"].to_numpy(), integration["method"],
                                   integration["stiff_below_G"])))
     dim = spec["study"]["dim"]
+    model = model_code(dim, protocol=PROTOCOL_LABELS.index(protocol_of(spec)))
     compiling = [name for name in names
-                 if compilation.batch_kernel_state(model_code(dim), STEPPER_LABELS.index(name))
+                 if compilation.batch_kernel_state(model, STEPPER_LABELS.index(name))
                  == "compile"]
     if not compiling:
         return None
