@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
@@ -199,6 +200,24 @@ def test_simulate_takes_the_apis_options(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 1 and "status max_steps (integration stopped at t = " in err
     assert "IntegrationWarning" not in err  # said once, in the command's words
+
+
+def test_simulate_takes_the_flow_protocols(tmp_path, capsys):
+    path = tmp_path / "traj.csv"
+    assert main(["simulate", "--G", "0.3", "--dim", "2", "--protocol", "oscillatory",
+                 "--strain-amplitude", "0.5", "--t-end", "3", "--n-out", "4", "--out",
+                 str(path)]) == 0
+    df = pd.read_csv(path)
+    t = df.t.to_numpy()
+    np.testing.assert_allclose(df.rate, np.cos(2.0 * t), atol=1e-12)
+    np.testing.assert_allclose(df.strain, np.sin(2.0 * t) / 2.0, atol=1e-12)
+    assert main(["simulate", "--G", "0.3", "--dim", "2", "--protocol", "cessation", "--t-off",
+                 "1", "--t-end", "3", "--n-out", "4", "--out", str(path)]) == 0
+    assert list(pd.read_csv(path).rate) == [1.0, 0.0, 0.0, 0.0]
+    with pytest.raises(SystemExit) as exit_info:
+        main(["simulate", "--G", "0.3", "--omega", "2", "--out", str(path)])
+    assert exit_info.value.code == 2
+    assert "--omega: only the oscillatory protocol takes omega" in capsys.readouterr().err
 
 
 def test_simulate_orientation_is_in_degrees(tmp_path):
