@@ -35,18 +35,18 @@ from bench_throughput import case_table, measure, workload  # sibling module
 SIZES = {2: 8000, 3: 2000}
 
 
-def steady(label: str, sizes=SIZES) -> dict:
-    """cases/s of the W2 and W3 workloads, 2 threads; and the process's CPU seconds.
+def steady(label: str, sizes=SIZES, threads: int = 2) -> dict:
+    """cases/s of the W2 and W3 workloads (2 threads by default); the process's CPU seconds.
 
     The CPU time (all threads) is less sensitive than the wall time to other jobs on the
     machine, which take cores but not this process's CPU time.
     """
-    out = {"label": label, "load": os.getloadavg()[0]}
+    out = {"label": label, "threads": threads, "load": os.getloadavg()[0]}
     for dim, n in sizes.items():
         cases = workload(dim, n)
-        measure(dim, cases.iloc[:2], 2)  # compile or load the cache
+        measure(dim, cases.iloc[:2], threads)  # compile or load the cache
         cpu = time.process_time()
-        wall, result = measure(dim, cases, 2)
+        wall, result = measure(dim, cases, threads)
         cpu = time.process_time() - cpu
         out[f"W{dim}"] = {"cases": n, "wall": wall, "rate": n / wall, "cpu": cpu,
                           "cpu_ms_per_case": 1e3 * cpu / n,
@@ -97,13 +97,18 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     s = sub.add_parser("steady")
     s.add_argument("--label", default="")
+    s.add_argument("--threads", type=int, default=2)
+    s.add_argument("--cases-2d", type=int, default=SIZES[2])
+    s.add_argument("--cases-3d", type=int, default=SIZES[3])
     o = sub.add_parser("saos")
     o.add_argument("--n-gamma", type=int, default=100)
     o.add_argument("--n-de", type=int, default=100)
     o.add_argument("--dim", type=int, default=3, choices=(2, 3))
     args = parser.parse_args(argv)
-    result = steady(args.label) if args.command == "steady" else saos(args.n_gamma, args.n_de,
-                                                                      args.dim)
+    if args.command == "steady":
+        result = steady(args.label, {2: args.cases_2d, 3: args.cases_3d}, args.threads)
+    else:
+        result = saos(args.n_gamma, args.n_de, args.dim)
     print(json.dumps(result))
     return 0
 
