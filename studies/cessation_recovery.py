@@ -45,7 +45,8 @@ def spec(dim: int, quick: bool) -> dict:
             "protocol": "cessation",
             "t_off": T_OFF,
         },
-        "integration": {"t_end": T_OFF + 400.0, "rtol": 1e-8, "atol": 1e-11},
+        # G = 10 in 3-D comes within rest_tol of its rest shape about 415 after t_off.
+        "integration": {"t_end": T_OFF + 600.0, "rtol": 1e-8, "atol": 1e-11},
         "classification": {"rest_tol": 1e-6},
     }
 
