@@ -46,7 +46,7 @@ def test_time_derivative_of_the_right_hand_side(dim):
     from softparticles.kernels.model.layout import new_workspace
     from softparticles.kernels.model.rhs import rhs_time_derivative
 
-    omega, G, t = 1.7, 0.4, 0.9
+    omega, G = 1.7, 0.4
     model = model_code(dim, protocol=PROTOCOL_OSCILLATORY)
 
     @numba.njit
@@ -56,11 +56,13 @@ def test_time_derivative_of_the_right_hand_side(dim):
     f = model_rhs(dim, G, protocol="oscillatory", omega=omega)
     y = initial_state(dim, np.array((1.5, 0.8, 1 / 1.2)[:dim]), np.eye(3))[0]
     y[dim:dim + 2] = (0.3, -0.2)  # some stress
-    out = np.empty_like(y)
-    f_t(t, y, f(y, t), out, pack_params(G, SHEAR, omega=omega), new_workspace())
-    step = 1e-5
-    central = (f(y, t + step) - f(y, t - step)) / (2 * step)
-    np.testing.assert_allclose(out, central, rtol=1e-7, atol=1e-9)
+    # g = cos(omega t) = 0.04 and 0.94: F_1 from the rate 1 and from the rate 0 (both ways).
+    for t in (0.9, 0.2):
+        out = np.empty_like(y)
+        f_t(t, y, f(y, t), out, pack_params(G, SHEAR, omega=omega), new_workspace())
+        step = 1e-5
+        central = (f(y, t + step) - f(y, t - step)) / (2 * step)
+        np.testing.assert_allclose(out, central, rtol=1e-7, atol=1e-9)
 
 
 def test_simulate_reports_the_applied_rate_and_strain():

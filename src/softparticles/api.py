@@ -127,7 +127,8 @@ def simulate(
     n_out : int
         Number of output times when ``t_eval`` is not given.
     rtol, atol : float
-        Tolerances of the Dormand-Prince 5(4) error control.
+        Relative and absolute tolerances of the stepper's error control (the stepper is chosen
+        by ``method``).
     dim : int
         3 for an ellipsoid, 2 for an elliptic cylinder in the x1-x2 plane.
     tau0 : array_like, optional
@@ -148,7 +149,7 @@ def simulate(
         the same rule as the batch engine.
     stiff_below_G : float, optional
         Threshold of ``"auto"``; by default ``softparticles.settings.STIFF_BELOW_G[dim]`` (0.01
-        in 2-D, 0.003 in 3-D: the measured break-even of RODAS4 and DOP853).
+        in 2-D, 0.003 in 3-D: about where RODAS4 and DOP853 break even at rtol 1e-6).
     protocol : str
         Time dependence ``g(t)`` of the flow: ``"steady"`` (g = 1 from t = 0), ``"oscillatory"``
         (g = cos(omega t): the rate amplitude is the unit, the strain amplitude 1/omega; give
@@ -165,12 +166,11 @@ def simulate(
     Returns
     -------
     pandas.DataFrame
-        One row per output time; columns documented in the README ("Output columns"), and
-        ``rate`` (the applied rate g(t); at ``t_off`` the flow is already off) and ``strain``
-        (the applied strain, the time integral of g) last. ``attrs`` holds ``status``,
-        ``n_steps``, ``n_rejected``, ``n_rhs``, ``G``, ``dim``, ``velocity_gradient``,
-        ``method`` (the stepper used), ``protocol``, ``omega`` and ``t_off`` (None where the
-        protocol has none).
+        One row per output time; the columns are documented in ``docs/python-api.md``
+        ("Trajectory columns"), ``rate`` (the applied rate g(t)) and ``strain`` (the applied
+        strain, the time integral of g) last. ``attrs`` holds ``status``, ``n_steps``,
+        ``n_rejected``, ``n_rhs``, ``G``, ``dim``, ``velocity_gradient``, ``method`` (the
+        stepper used), ``protocol``, ``omega`` and ``t_off`` (None where the protocol has none).
     """
     # Every argument is checked before the kernels are imported or compiled, with the rules
     # (and messages) of the study spec's fields: softparticles.checks.

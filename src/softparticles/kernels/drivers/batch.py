@@ -110,7 +110,7 @@ def _steady_case_kernel(model, stepper, dim, n):
     @jit(allocates=True)
     def run_case(shape, params, settings, fout, iout):
         state = online.new_state(n)
-        e, mu_lab = state[4], state[13]
+        e, mu_lab = state[4], state[13]  # the initial frame and axes go here
         frame_from_angles(shape[2], shape[3], shape[4], e)
         case_shape(dim, shape[0], shape[1], mu_lab)
         y = np.empty(n)
@@ -211,7 +211,7 @@ def run_batch(model, shapes, params, settings, steppers, threads=None):
     settings : float64[:]
         :func:`settings_vector` of the variant's protocol.
     steppers : int64[n]
-        Each case's ``codes.STEPPER_*`` (``ode.registry.stepper_codes``).
+        Each case's ``codes.STEPPER_*`` (``softparticles.settings.stepper_codes``).
     threads : int, optional
         numba threads for this call; the previous setting is restored afterwards.
 

@@ -22,7 +22,7 @@ import functools
 import math
 
 from ..._jit import jit, specialise_on_literal
-from ...codes import SHAPE_TENSORS_QUADRATURE, model_parts
+from ...codes import PROTOCOL_REST, PROTOCOL_STEADY, SHAPE_TENSORS_QUADRATURE, model_parts
 from ..math.linalg import eigh3_fast, sym_from_frame3, sym_to_frame3
 from ..math.shape_tensors import (
     PAIR_I,
@@ -52,15 +52,15 @@ def _d_coth_half(d, exp_i, exp_j):
 
 
 @jit
-def rhs_3d(shape_tensors, material, g, y, dydt, params, ws):
-    """Time derivative of the 3-D state ``(Psi, tau)``.
+def rhs_3d(shape_tensors, material, protocol, t, y, dydt, params, ws):
+    """Time derivative of the 3-D state ``(Psi, tau)`` at time t.
 
     Parameters
     ----------
-    shape_tensors, material : int
-        ``codes.SHAPE_TENSORS_*`` and ``codes.MATERIAL_*`` (compile-time constants).
-    g : float
-        The flow protocol's factor ``g(t)`` of the far field (:mod:`.flow`).
+    shape_tensors, material, protocol : int
+        ``codes.SHAPE_TENSORS_*``, ``codes.MATERIAL_*`` and ``codes.PROTOCOL_*`` (compile-time
+        constants: a steady flow's factor g(t) = 1 folds away).
+    t : float
     y : float64[12]
         State, see :mod:`.layout`.
     dydt : float64[12]
@@ -74,6 +74,7 @@ def rhs_3d(shape_tensors, material, g, y, dydt, params, ws):
                                                     ws[7], ws[8], ws[9], ws[10])
     mu, ps, rs, s1, s2, s3 = ws[1, 0], ws[11, 0], ws[12, 0], ws[13, 0], ws[14, 0], ws[15, 0]
     t_e = ws[WS_ELASTIC_STRESS]
+    g = rate_factor(protocol, t, params)
     unpack_sym3(y, 0, psi)
     unpack_sym3(y, 6, tau)
     eigh3_fast(psi, mu, q)
@@ -119,13 +120,14 @@ def rhs_3d(shape_tensors, material, g, y, dydt, params, ws):
 
 
 @jit
-def rhs_2d(material, g, y, dydt, params, ws):
+def rhs_2d(material, protocol, t, y, dydt, params, ws):
     """Time derivative of the 2-D state (elliptic cylinder in the x1-x2 plane), eq. (A8) content.
 
     Same equations as :func:`rhs_3d` on the x1-x2 plane, written out in scalars: with the
     principal angle phi of Psi, frame changes only need ``cos 2 phi`` and ``sin 2 phi``, and
     P, R (A7) and ``d coth(d/2)`` all follow from one ``exp``. Always the closed-form (A7).
     """
+    g = rate_factor(protocol, t, params)
     q = ws[0]
     mu = ws[1, 0]
     d_p = ws[2]
@@ -203,11 +205,10 @@ def rhs(model, t, y, dydt, params, ws):
     its material and its flow protocol. Under ``NUMBA_DISABLE_JIT=1`` it runs as Python.
     """
     dim, shape_tensors, material, protocol = model_parts(model)
-    g = rate_factor(protocol, t, params)
     if dim == 2:
-        rhs_2d(material, g, y, dydt, params, ws)
+        rhs_2d(material, protocol, t, y, dydt, params, ws)
     else:
-        rhs_3d(shape_tensors, material, g, y, dydt, params, ws)
+        rhs_3d(shape_tensors, material, protocol, t, y, dydt, params, ws)
 
 
 def _rhs_of(model):
@@ -215,11 +216,11 @@ def _rhs_of(model):
     dim, shape_tensors, material, protocol = model_parts(model)
     if dim == 2:
         def impl_2d(model, t, y, dydt, params, ws):
-            rhs_2d(material, rate_factor(protocol, t, params), y, dydt, params, ws)
+            rhs_2d(material, protocol, t, y, dydt, params, ws)
         return impl_2d
 
     def impl_3d(model, t, y, dydt, params, ws):
-        rhs_3d(shape_tensors, material, rate_factor(protocol, t, params), y, dydt, params, ws)
+        rhs_3d(shape_tensors, material, protocol, t, y, dydt, params, ws)
     return impl_3d
 
 
@@ -229,22 +230,37 @@ specialise_on_literal(rhs, _rhs_of, inline="always")
 def rhs_time_derivative(model, t, y, f, out, params, ws):
     """``out = df/dt`` at ``(t, y)`` at fixed y, given ``f = f(t, y)``: one right-hand side.
 
-    The time enters only through ``g(t)``, and the right-hand side ``F(g, y)`` is affine in g:
-    (3.19) and (3.20) are linear systems whose right-hand sides are linear in ``L0 = g L_hat``
-    and in the elastic stress (a function of the state alone), and (4.4) and the shape's
-    equation are linear in ``D^p`` and ``W^p``. So ``df/dt = g'(t) (F(g + 1, y) - F(g, y))``
-    exactly, up to rounding, whatever the material. Leaves ``ws`` holding the decomposition of
-    ``y``.
+    The time enters only through ``g(t)``, and the right-hand side ``F(g, y) = F(0, y) + g
+    F_1(y)`` is affine in g: (3.19) and (3.20) are linear systems whose right-hand sides are
+    linear in ``L0 = g L_hat`` and in the elastic stress (a function of the state alone), and
+    (4.4) and the shape's equation are linear in ``D^p`` and ``W^p``, whatever the material. So
+    ``df/dt = g'(t) F_1(y)``, and ``F_1`` follows from ``f`` and one more right-hand side at a
+    compile-time rate: ``(f - F(0, y)) / g`` (the rest protocol) where ``|g| >= 1/2``, else
+    ``(F(1, y) - f) / (1 - g)`` (the steady protocol), neither dividing by less than 1/2.
+    Leaves ``ws`` holding the decomposition of ``y``.
     """
-    dim, shape_tensors, material, protocol = model_parts(model)
+    _, _, _, protocol = model_parts(model)
     g = rate_factor(protocol, t, params)
-    if dim == 2:
-        rhs_2d(material, g + 1.0, y, out, params, ws)
-    else:
-        rhs_3d(shape_tensors, material, g + 1.0, y, out, params, ws)
     dg = rate_derivative(protocol, t, params)
-    for i in range(y.shape[0]):
-        out[i] = dg * (out[i] - f[i])
+    if abs(g) >= 0.5:
+        _rhs_at(model, PROTOCOL_REST, t, y, out, params, ws)
+        scale = dg / g
+        for i in range(y.shape[0]):
+            out[i] = scale * (f[i] - out[i])
+    else:
+        _rhs_at(model, PROTOCOL_STEADY, t, y, out, params, ws)
+        scale = dg / (1.0 - g)
+        for i in range(y.shape[0]):
+            out[i] = scale * (out[i] - f[i])
+
+
+def _rhs_at(model, protocol, t, y, dydt, params, ws):
+    """:func:`rhs` of ``model``'s dimension, shape tensors and material under ``protocol``."""
+    dim, shape_tensors, material, _ = model_parts(model)
+    if dim == 2:
+        rhs_2d(material, protocol, t, y, dydt, params, ws)
+    else:
+        rhs_3d(shape_tensors, material, protocol, t, y, dydt, params, ws)
 
 
 def _rhs_time_derivative_of(model):
@@ -252,18 +268,33 @@ def _rhs_time_derivative_of(model):
     dim, shape_tensors, material, protocol = model_parts(model)
     if dim == 2:
         def impl_2d(model, t, y, f, out, params, ws):
-            rhs_2d(material, rate_factor(protocol, t, params) + 1.0, y, out, params, ws)
+            g = rate_factor(protocol, t, params)
             dg = rate_derivative(protocol, t, params)
-            for i in range(y.shape[0]):
-                out[i] = dg * (out[i] - f[i])
+            if abs(g) >= 0.5:
+                rhs_2d(material, PROTOCOL_REST, t, y, out, params, ws)
+                scale = dg / g
+                for i in range(y.shape[0]):
+                    out[i] = scale * (f[i] - out[i])
+            else:
+                rhs_2d(material, PROTOCOL_STEADY, t, y, out, params, ws)
+                scale = dg / (1.0 - g)
+                for i in range(y.shape[0]):
+                    out[i] = scale * (out[i] - f[i])
         return impl_2d
 
     def impl_3d(model, t, y, f, out, params, ws):
-        rhs_3d(shape_tensors, material, rate_factor(protocol, t, params) + 1.0, y, out, params,
-               ws)
+        g = rate_factor(protocol, t, params)
         dg = rate_derivative(protocol, t, params)
-        for i in range(y.shape[0]):
-            out[i] = dg * (out[i] - f[i])
+        if abs(g) >= 0.5:
+            rhs_3d(shape_tensors, material, PROTOCOL_REST, t, y, out, params, ws)
+            scale = dg / g
+            for i in range(y.shape[0]):
+                out[i] = scale * (f[i] - out[i])
+        else:
+            rhs_3d(shape_tensors, material, PROTOCOL_STEADY, t, y, out, params, ws)
+            scale = dg / (1.0 - g)
+            for i in range(y.shape[0]):
+                out[i] = scale * (out[i] - f[i])
     return impl_3d
 
 

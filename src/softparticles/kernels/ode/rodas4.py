@@ -50,9 +50,8 @@ derivative at the new point; one more (``f_t``) for a time-dependent protocol. A
 rejected step the Jacobian (and ``f_t``) at the same ``y0`` can be reused with
 :func:`rodas4_step_with_jacobian` (6 evaluations).
 
-All work arrays are passed in (:func:`new_workspace`): a step allocates nothing,
-and the stage array is indexed elementwise (no row views: they cost reference counting when the
-kernels were compiled with it).
+All work arrays are passed in (:func:`new_workspace`): a step allocates nothing, and the
+stage array is indexed elementwise (no row views).
 
 Notes for the caller
 --------------------
