@@ -89,3 +89,17 @@ def test_a_small_initial_stress_relaxes_exponentially_at_rest(dim):
     psi_12_end = df.A_12.iloc[-1]  # A = exp(Psi) = I + Psi to first order
     assert psi_12_end == pytest.approx(-G * tau0[0, 1] * (1 - math.exp(-3.0 / lam)), rel=1e-4)
     np.testing.assert_array_equal(df.rate, 0.0)
+
+
+@pytest.mark.parametrize("protocol", ["oscillatory", "cessation"])
+def test_a_spent_cpu_budget_ends_a_protocols_case_with_status_budget(protocol):
+    # The step loop's CPU budget holds for every observer: 1 ns is spent at the first check,
+    # attempt 64; the case is failed, not periodic or recovered.
+    cases = cessation_cases(2, [0.05, 0.5], t_off=30.0)
+    if protocol == "oscillatory":
+        cases = cases.drop(columns="t_off").assign(protocol="oscillatory", omega=0.3)
+    integration = {"t_end": 400.0, "rtol": 1e-10, "atol": 1e-13, "max_cpu_seconds": 1e-9}
+    result = evaluate_chunk(cases, 2, integration, {}, threads=2)
+    assert list(result.status) == ["budget"] * 2
+    assert list(result.regime) == ["failed"] * 2
+    assert list(result.n_steps + result.n_rejected) == [64] * 2

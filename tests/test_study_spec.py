@@ -49,7 +49,12 @@ def test_defaults_are_filled_in():
 
 def test_every_setting_has_a_rule():
     assert set(spec_module.INTEGRATION_RULES) == set(INTEGRATION_DEFAULTS)
-    assert set(spec_module.CLASSIFICATION_RULES) == set(CLASSIFICATION_DEFAULTS)
+    # One rule per classification setting of any flow protocol (steady: CLASSIFICATION_DEFAULTS).
+    from softparticles.settings import PROTOCOL_CLASSIFICATION_DEFAULTS
+
+    assert PROTOCOL_CLASSIFICATION_DEFAULTS["steady"] == CLASSIFICATION_DEFAULTS
+    every = set().union(*map(set, PROTOCOL_CLASSIFICATION_DEFAULTS.values()))
+    assert set(spec_module.CLASSIFICATION_RULES) == every
 
 
 @pytest.mark.parametrize(("changes", "message"), [
@@ -149,6 +154,19 @@ def test_toml_file_and_dict_give_the_same_spec(tmp_path):
     from_file, file_text = read_spec(path)
     assert from_file == spec and file_text == text
     assert spec_hash(validate(tomllib.loads(to_toml(spec)))) == spec_hash(spec)
+
+
+def test_a_cpu_budget_left_at_its_default_keeps_the_hash_and_a_set_one_changes_it():
+    spec = validate({"study": {"name": "s", "dim": 2}, "parameters": {"G": 0.5}})
+    explicit = validate({"study": {"name": "s", "dim": 2}, "parameters": {"G": 0.5},
+                         "integration": {"max_cpu_seconds": "inf"}})
+    budget = validate({"study": {"name": "s", "dim": 2}, "parameters": {"G": 0.5},
+                       "integration": {"max_cpu_seconds": 30.0}})
+    assert spec["integration"]["max_cpu_seconds"] == float("inf")
+    assert "max_cpu_seconds" not in spec_module.canonical(spec)["integration"]
+    assert spec_hash(explicit) == spec_hash(spec)
+    assert spec_hash(budget) != spec_hash(spec)
+    assert spec_module.spec_from_json(spec_module.canonical_json(budget)) == budget
 
 
 def test_canonical_hash_is_stable():

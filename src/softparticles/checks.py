@@ -80,6 +80,45 @@ def step_limit(value, name: str = "h_max") -> float:
     return out
 
 
+def end_time(value, name: str = "t_end") -> float:
+    """An end time: a number > 0, or inf (also ``"inf"``) where another limit ends the run.
+
+    The messages of a finite value are those of :func:`positive_float` (simulate's t_end),
+    so that a study's t_end and simulate's are refused in the same words; whether inf is
+    allowed depends on the study's protocol (``study.spec``).
+    """
+    if isinstance(value, str) and value == "inf":
+        return math.inf
+    out = real(value, name)
+    if math.isnan(out):
+        raise ValueError(f"{name}: must be finite, got {out}")
+    if not out > 0.0:
+        raise ValueError(f"{name}: must be > 0, got {out}")
+    return out
+
+
+def aspect_limit(value, name: str = "max_aspect") -> float:
+    """A limit on the aspect ratio a_max/a_min: a number > 1, or inf (no limit)."""
+    out = step_limit(value, name)
+    if not out > 1.0:
+        raise ValueError(f"{name}: must be > 1 (inf for no limit), got {out}")
+    return out
+
+
+def time_budget(value, name: str = "max_cpu_seconds") -> float:
+    """A CPU-time budget in seconds: a number > 0, or inf (no budget).
+
+    A finite budget needs the per-thread CPU clock (Linux and macOS).
+    """
+    out = step_limit(value, name)
+    if math.isfinite(out):
+        from .kernels.drivers.clock import HAS_THREAD_CLOCK  # plain Python: nothing compiles
+        if not HAS_THREAD_CLOCK:
+            raise ValueError(f"{name}: a CPU-time budget needs a per-thread CPU clock, which "
+                             "this platform lacks; leave it at inf (max_steps bounds the work)")
+    return out
+
+
 def choice(value, name: str, options) -> str:
     """One of the strings ``options``, with a "did you mean" for a near miss."""
     if not isinstance(value, str) or value not in options:

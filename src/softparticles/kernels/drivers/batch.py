@@ -38,13 +38,13 @@ from .loop import integrate
 
 #: The settings vector of a chunk, in this order: the step loop's, then the observer's
 #: (:data:`SETTING_NAMES` for steady flows; :func:`setting_names` of a protocol).
-LOOP_SETTINGS = ("t_end", "rtol", "atol", "max_steps", "h_max")
+LOOP_SETTINGS = ("t_end", "rtol", "atol", "max_steps", "h_max", "max_cpu_seconds")
 SETTING_NAMES = (*LOOP_SETTINGS, *ANALYSIS_SETTINGS)
 N_SETTINGS = len(SETTING_NAMES)
 #: The studies' observer modules, by observer code.
 _STUDY_MODULES = {OBSERVERS.index(module.__name__.rsplit(".", 1)[1]): module
                   for module in (online, oscillatory, recovery)}
-T_END, RTOL, ATOL, MAX_STEPS, H_MAX = range(len(LOOP_SETTINGS))
+T_END, RTOL, ATOL, MAX_STEPS, H_MAX, MAX_CPU_SECONDS = range(len(LOOP_SETTINGS))
 N_LOOP_SETTINGS = len(LOOP_SETTINGS)
 #: A case's initial shape, in this order: ``b/a``, ``c/a`` (1 in 2-D) and the angles theta,
 #: phi, psi of its axes (radians, ``model.initial.frame_from_angles``).
@@ -120,7 +120,7 @@ def _steady_case_kernel(model, stepper, dim, n):
                   settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
                   np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n), np.empty(n),
                   settings[T_END], settings[RTOL], settings[ATOL], settings[H_MAX],
-                  int(settings[MAX_STEPS]), 0.0)
+                  int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS], 0.0)
 
     return run_case
 
@@ -141,7 +141,7 @@ def _oscillatory_case_kernel(model, stepper, dim, n):
                   settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
                   np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n), np.empty(n),
                   settings[T_END], settings[RTOL], settings[ATOL], settings[H_MAX],
-                  int(settings[MAX_STEPS]), 0.0)
+                  int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS], 0.0)
 
     return run_case
 
@@ -162,7 +162,7 @@ def _recovery_case_kernel(model, stepper, dim, n):
                   settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
                   np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n), np.empty(n),
                   settings[T_END], settings[RTOL], settings[ATOL], settings[H_MAX],
-                  int(settings[MAX_STEPS]), 0.0)
+                  int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS], 0.0)
 
     return run_case
 

@@ -13,13 +13,20 @@ from __future__ import annotations
 import importlib
 
 from ..._jit import forwarding, jit, specialise_on_literal
-from ...codes import STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK, model_parts
+from ...codes import STATUS_BUDGET, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK, model_parts
 from ..analysis.observer import OBSERVERS, RETRY, STOP
 from ..math.linalg import EPS, copy_vector
 from ..model.flow import phase_models, protocol_breakpoint, protocol_max_step
 from ..model.rhs import rhs
 from ..ode.control import STEP_ACCEPTED, STEP_REJECTED, all_finite, initial_step
 from ..ode.registry import attempt, initial_step_order
+from .clock import thread_cpu_ns
+
+#: The CPU-time budget is checked every this many attempted steps (a clock read costs about as
+#: much as a hundredth of the cheapest step).
+BUDGET_CHECK_EVERY = 64
+#: A budget longer than this (seconds) is no budget: it keeps the deadline in int64.
+_NO_BUDGET_BEYOND = 1e9
 
 _OBSERVER_MODULES = tuple(importlib.import_module(f"..analysis.{name}", __package__)
                           for name in OBSERVERS)
@@ -62,7 +69,8 @@ for _plain, _name in ((observe_start, "start"), (observe_step, "step"),
 
 
 def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_new, f_new,
-              dense, counts, y_tmp, f_tmp, t_end, rtol, atol, h_max, max_steps, h_fixed):
+              dense, counts, y_tmp, f_tmp, t_end, rtol, atol, h_max, max_steps, max_cpu_seconds,
+              h_fixed):
     """Integrate from (0, y) to ``t_end`` (or until the observer stops it); returns the status.
 
     :func:`integrate_phases` with the model variant's phases (``flow.phase_models``), which
@@ -71,7 +79,7 @@ def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_
     first, second = phase_models(model)
     return integrate_phases(first, second, stepper, observer, model, params, ws, sws, obs,
                             settings, y, f, y_new, f_new, dense, counts, y_tmp, f_tmp, t_end,
-                            rtol, atol, h_max, max_steps, h_fixed)
+                            rtol, atol, h_max, max_steps, max_cpu_seconds, h_fixed)
 
 
 specialise_on_literal(
@@ -83,7 +91,7 @@ specialise_on_literal(
 @jit
 def integrate_phases(first, second, stepper, observer, model, params, ws, sws, obs, settings, y,
                      f, y_new, f_new, dense, counts, y_tmp, f_tmp, t_end, rtol, atol, h_max,
-                     max_steps, h_fixed):
+                     max_steps, max_cpu_seconds, h_fixed):
     """Integrate from (0, y) to ``t_end`` (or until the observer stops it); returns the status.
 
     Steps end on the protocol's breakpoints (``flow.protocol_breakpoint``: the end of every
@@ -119,6 +127,9 @@ def integrate_phases(first, second, stepper, observer, model, params, ws, sws, o
     t_end, rtol, atol, h_max : float
     max_steps : int
         Budget of attempted steps (accepted + rejected).
+    max_cpu_seconds : float
+        Budget of CPU time of the calling thread (``inf``: none); checked after every
+        :data:`BUDGET_CHECK_EVERY` attempts, so it is exceeded by at most that many steps.
     h_fixed : float
         If positive, fixed steps of this size without error control (for order tests).
 
@@ -142,11 +153,20 @@ def integrate_phases(first, second, stepper, observer, model, params, ws, sws, o
     n_breakpoint = 1
     t_breakpoint = protocol_breakpoint(model, 1, params)
     in_second = False
+    timed = max_cpu_seconds < _NO_BUDGET_BEYOND
+    deadline = 0
+    if timed:
+        deadline = thread_cpu_ns() + int(max_cpu_seconds * 1e9)
     t = 0.0
     status = STATUS_OK
     while t < t_end:
-        if counts[0] + counts[1] >= max_steps:
+        attempts = counts[0] + counts[1]
+        if attempts >= max_steps:
             status = STATUS_MAX_STEPS
+            break
+        if (timed and attempts > 0 and attempts % BUDGET_CHECK_EVERY == 0
+                and thread_cpu_ns() >= deadline):
+            status = STATUS_BUDGET
             break
         # A breakpoint within rounding of t_end is t_end (no step of a few ulps after it).
         t_stop = t_end if t_breakpoint >= t_end - 64.0 * EPS * max(abs(t_end), 1.0) \
