@@ -1,9 +1,10 @@
 """A steady flow gives the results of the engine before the flow protocols, bit for bit.
 
 The reference frames in ``tests/data/steady_reference/`` were written by the engine of main at
-commit d056d4c (before the protocols existed), with this file run as a script::
+commit 42dc8cb (engine revision 5, with the viscous and Gent particles; before the protocols
+existed), with this file run as a script::
 
-    PYTHONPATH=<checkout of d056d4c>/src:tests python tests/test_steady_bit_identity.py DIR
+    PYTHONPATH=<checkout of 42dc8cb>/src:tests python tests/test_steady_bit_identity.py DIR
 
 They are study chunks of 2-D and 3-D cases (shear, planar extension, mixed flows, stiff and
 soft particles) through each stepper, and ``simulate`` trajectories. Columns a newer engine

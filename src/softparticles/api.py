@@ -19,7 +19,7 @@ from .codes import (
 )
 from .compilation import announce, compiling_message, trajectory_kernel_state
 from .flows import resolve_flow
-from .settings import METHODS, STEPPER_LABELS, stepper_codes, stiff_threshold
+from .settings import METHODS, STEPPER_LABELS, stepper_codes, stiff_threshold, stiffness_G
 
 SHAPE_TENSOR_METHODS = {"closed_form": 0, "quadrature": 1}
 #: Most output times of one trajectory: each takes about 1 kB while the table is built.
@@ -100,8 +100,14 @@ def simulate(
     omega=None,
     strain_amplitude=None,
     t_off=None,
+    viscosity_ratio=0.0,
+    material="neo_hookean",
+    Jm=None,
 ):
-    """Integrate one elastic particle in a uniform flow and return its trajectory.
+    """Integrate one soft particle in a uniform flow and return its trajectory.
+
+    The particle is elastic (the seed paper's neo-Hookean solid, or Gent's finitely extensible
+    one) and may have a solid viscosity (Kelvin-Voigt: stress ``-p I + 2 kappa D + tau_e``).
 
     The far field is ``L0(t) = g(t) L_hat``: ``L_hat`` the velocity gradient of ``flow`` (or
     ``velocity_gradient``) at unit rate, ``g`` the flow protocol's time dependence.
@@ -141,9 +147,11 @@ def simulate(
     dim : int
         3 for an ellipsoid, 2 for an elliptic cylinder in the x1-x2 plane.
     tau0 : array_like, optional
-        Initial extra stress (lab frame); ``I + G tau0`` must be positive definite. It is the
-        neo-Hookean stress of the initial shape relative to the (then different) stress-free
-        reference shape.
+        Initial elastic extra stress (lab frame) of the initial shape relative to the (then
+        different) stress-free reference shape: for the neo-Hookean material
+        ``tau0 = (B0 - I) / G`` with ``B0`` the left Cauchy-Green tensor, which must be
+        positive definite; for the Gent material ``tau0 = f (B0 - I) / G``, which needs
+        ``I1 - 3 = tr(B0) - 3`` below ``Jm``.
     h_max : float
         Largest step.
     max_steps : int
@@ -164,12 +172,16 @@ def simulate(
         the same rule as the batch engine.
     stiff_below_G : float, optional
         Threshold of ``"auto"``; by default ``softparticles.settings.STIFF_BELOW_G[dim]`` (0.01
-        in 2-D, 0.003 in 3-D: about where RODAS4 and DOP853 break even at rtol 1e-6).
+        in 2-D, 0.003 in 3-D: about where RODAS4 and DOP853 break even at rtol 1e-6). With a
+        viscosity ratio kappa it is compared with ``G (1 + 2 kappa / 3)`` (3-D) or
+        ``G (1 + kappa)`` (2-D): the particle's viscosity slows the stiff stress relaxation
+        (``settings.stiffness_G``).
     protocol : str
         Time dependence ``g(t)`` of the flow: ``"steady"`` (g = 1 from t = 0), ``"oscillatory"``
         (g = cos(omega t): the rate amplitude is the unit, the strain amplitude 1/omega; give
         ``omega`` or ``strain_amplitude``), ``"cessation"`` (g = 1 until ``t_off``, then 0) or
-        ``"rest"`` (g = 0: a particle given an initial stress ``tau0`` relaxes).
+        ``"rest"`` (g = 0: a particle given an initial stress ``tau0`` relaxes). Every protocol
+        works with every material and viscosity ratio.
     omega : float, optional
         Angular frequency of the oscillatory protocol, in units of the rate amplitude; > 0.
     strain_amplitude : float, optional
@@ -177,20 +189,37 @@ def simulate(
         ``omega``; > 0.
     t_off : float, optional
         Time at which the cessation protocol stops the flow, in (0, t_end].
+    viscosity_ratio : float
+        kappa >= 0, the particle's (Kelvin-Voigt) viscosity over the fluid's; 0 (default) is
+        the seed paper's purely elastic particle, large values approach a rigid one (Jeffery
+        tumbling at any G). The polarization is ``Xi = tau_e + 2 (kappa - 1) D^p`` and
+        ``(I + 2 (kappa - 1) P) D^p = D0 - P tau_e`` replaces (3.19).
+    material : str
+        ``"neo_hookean"`` (default, the seed paper's particle) or ``"gent"``: Gent's finitely
+        extensible solid, ``tau_e = Jm / (Jm - (I1 - 3)) (B - I) / G``, which stiffens as
+        ``I1 - 3 = tr B - 3`` approaches ``Jm``.
+    Jm : float, optional
+        The Gent extensibility (> 0; ``inf`` is the neo-Hookean solid); required with
+        ``material="gent"`` and refused otherwise.
 
     Returns
     -------
     pandas.DataFrame
         One row per output time; the columns are documented in ``docs/python-api.md``
-        ("Trajectory columns"), ``rate`` (the applied rate g(t)) and ``strain`` (the applied
-        strain, the time integral of g) last. ``attrs`` holds ``status``, ``n_steps``,
-        ``n_rejected``, ``n_rhs``, ``G``, ``dim``, ``velocity_gradient``, ``method`` (the
-        stepper used), ``protocol``, ``omega`` and ``t_off`` (None where the protocol has none).
+        ("Trajectory columns"); the ``tau_*`` columns are the elastic stress ``tau_e`` and the
+        ``Xi_*`` columns ``tau_e + 2 (kappa - 1) D^p``; ``rate`` (the applied rate g(t)) and
+        ``strain`` (the applied strain, the time integral of g) come last.
+        ``attrs`` holds ``status`` (``codes.STATUS``), ``n_steps``, ``n_rejected``, ``n_rhs``,
+        ``G``, ``dim``, ``velocity_gradient``, ``method`` (the stepper used),
+        ``viscosity_ratio``, ``material`` and ``Jm`` (None for the neo-Hookean material),
+        ``protocol``, ``omega`` and ``t_off`` (None where the protocol has none).
     """
     # Every argument is checked before the kernels are imported or compiled, with the rules
     # (and messages) of the study spec's fields: softparticles.checks.
     dim = checks.dimension(dim)
     G = checks.positive_float(G, "G")
+    kappa = checks.viscosity_ratio(viscosity_ratio)
+    material_code, jm = checks.material(material, Jm)
     l0 = resolve_flow(flow, lam, velocity_gradient, dim)
     axes = checks.semi_axes(np.ones(dim) if axes is None else axes, dim)
     frame = _initial_frame(orientation, orientation_deg, dim)
@@ -209,7 +238,8 @@ def simulate(
     method = checks.choice(method, "method", METHODS)
     if stiff_below_G is not None:
         stiff_below_G = checks.nonnegative_float(stiff_below_G, "stiff_below_G")
-    stepper = int(stepper_codes(method, G, stiff_threshold(stiff_below_G, dim)))
+    stepper = int(stepper_codes(method, stiffness_G(G, kappa, dim),
+                                stiff_threshold(stiff_below_G, dim)))
     method = STEPPER_LABELS[stepper]
     extra_row = False  # t_end appended to t_eval only to integrate that far, not reported
     if t_eval is None:
@@ -226,13 +256,10 @@ def simulate(
             t_out = np.append(t_out, t_end)
             extra_row = True
     if tau0 is not None:
-        tau0 = checks.symmetric_tensor(tau0, dim, "tau0")
-        finger = np.eye(dim) + G * tau0[:dim, :dim]
-        if np.min(np.linalg.eigvalsh(finger)) <= 0.0:
-            raise ValueError("tau0: I + G tau0 must be positive definite (a neo-Hookean stress)")
+        tau0 = _initial_stress_state(tau0, dim, G, jm)
 
-    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors],
-                       protocol=PROTOCOL_LABELS.index(protocol))
+    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors], material_code,
+                       PROTOCOL_LABELS.index(protocol))
     if trajectory_kernel_state(model, stepper) == "compile":  # say so once, before the wait
         announce(("trajectory", model, stepper),
                  compiling_message(f"{dim}-D trajectory kernel", [method]))
@@ -249,7 +276,7 @@ def simulate(
     theta_out = np.full(m, np.nan)
     obs_out = np.full((m, N_OBSERVABLES), np.nan)
     stats = np.zeros(4, dtype=np.int64)
-    params = pack_params(G, l0, **({} if omega is None else {"omega": omega}),
+    params = pack_params(G, l0, kappa, jm, **({} if omega is None else {"omega": omega}),
                          **({} if t_off is None else {"t_off": t_off}))
     status = integrate_trajectory(
         model, stepper, params, y0, np.ascontiguousarray(frame), mu0, t_out, rtol,
@@ -258,10 +285,12 @@ def simulate(
     )
     rows = int(stats[3]) - (1 if extra_row and stats[3] == m else 0)
     df = trajectory_frame(dim, t_out[:rows], y_out[:rows], frame_out[:rows], mu_out[:rows],
-                          xi_out[:rows], theta_out[:rows], obs_out[:rows])
+                          xi_out[:rows], theta_out[:rows], obs_out[:rows],
+                          G_over_Jm=G / jm)
     df.attrs.update(
         status=STATUS_LABELS[status], n_steps=int(stats[0]), n_rejected=int(stats[1]),
         n_rhs=int(stats[2]), G=G, dim=dim, velocity_gradient=l0.tolist(), method=method,
+        viscosity_ratio=kappa, material=material, Jm=None if Jm is None else jm,
         protocol=protocol, omega=omega, t_off=t_off,
     )
     if status != STATUS_OK:
@@ -277,6 +306,29 @@ def simulate(
             stacklevel=2,
         )
     return df
+
+
+def _initial_stress_state(tau0, dim: int, G: float, Jm: float) -> np.ndarray:
+    """The state's ``tau = (B0 - I) / G`` (3x3) of a given initial elastic stress ``tau0``.
+
+    Neo-Hookean (``Jm = inf``): ``tau0`` itself. Gent: ``tau_e = f tau`` with
+    ``f = 1 / (1 - G tr(tau) / Jm)``, so ``f = 1 + G tr(tau_e) / Jm`` and ``tau = tau_e / f``;
+    ``f > 0`` is ``I1 - 3 < Jm``.
+    """
+    tau0 = checks.symmetric_tensor(tau0, dim, "tau0")
+    if math.isfinite(Jm):
+        f = 1.0 + G * float(np.trace(tau0)) / Jm
+        if not f > 0.0:
+            raise ValueError(f"tau0: beyond the Gent extensibility limit (I1 - 3 must stay "
+                             f"below Jm = {Jm:g})")
+        tau0 = tau0 / f
+    finger = np.eye(dim) + G * tau0[:dim, :dim]
+    if np.min(np.linalg.eigvalsh(finger)) <= 0.0:
+        raise ValueError("tau0: I + G tau0 must be positive definite (a neo-Hookean stress)"
+                         if not math.isfinite(Jm) else
+                         "tau0: the left Cauchy-Green tensor it implies is not positive "
+                         "definite")
+    return tau0
 
 
 def _initial_frame(orientation, orientation_deg, dim: int) -> np.ndarray:
@@ -308,13 +360,15 @@ def _initial_frame(orientation, orientation_deg, dim: int) -> np.ndarray:
     return checks.orientation(orientation, dim)
 
 
-def trajectory_frame(dim, t, y, frame, mu, xi, theta, obs):
+def trajectory_frame(dim, t, y, frame, mu, xi, theta, obs, G_over_Jm=0.0):
     """Assemble the output DataFrame from the kernel's per-row arrays.
 
     ``obs`` holds the kernels' observables per row (``kernels.analysis.sampler.OBSERVABLES``:
     omega1, omega2, mu_int, N1, N2, phi, psi, rate, strain); the rest is presentation:
     semi-axes, D, the tensors as columns, and NaN for angles that an equal pair of axes leaves
-    undefined. The applied rate and strain come last.
+    undefined. The ``tau`` columns are the elastic stress: the state's ``tau`` times the Gent
+    factor ``1 / (1 - (G / Jm) tr tau)`` when ``G_over_Jm`` is not 0. The applied rate and
+    strain come last.
     """
     from .kernels.analysis.sampler import OBSERVABLES
     from .kernels.analysis.tracking import DEGENERATE
@@ -349,6 +403,8 @@ def trajectory_frame(dim, t, y, frame, mu, xi, theta, obs):
     else:
         for k, (i, j) in enumerate(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))):
             tau[:, i, j] = tau[:, j, i] = y[:, 6 + k]
+    if G_over_Jm != 0.0:  # Gent: tau_e = f tau (kernels.model.materials.gent)
+        tau *= (1.0 / (1.0 - G_over_Jm * np.trace(tau, axis1=1, axis2=2)))[:, None, None]
     tau_body = np.einsum("nai,nab,nbj->nij", frame, tau, frame)
     lab = ("1", "2", "3")
     body = ("a", "b", "c")

@@ -27,6 +27,11 @@ STATUS = (
     ("budget", "the case's CPU-time budget (max_cpu_seconds) ran out"),
     ("max_aspect", "simulate only: stopped once the aspect ratio exceeded max_aspect (the "
                    "particle stretches without bound; a study classifies it as stretching)"),
+    ("extensibility_limit",
+     "the particle reached the extensibility limit of its material, I1 - 3 = Jm (Gent), where "
+     "its elastic stress diverges"),
+    ("singular_polarization",
+     "the polarization system (3.19) became singular: a degenerate, needle- or disc-like shape"),
 )
 REGIME = (
     ("steady", "a fixed shape and orientation (the material tank-treads)"),
@@ -49,6 +54,8 @@ SHAPE_TENSORS = (
 )
 MATERIAL = (
     ("neo_hookean", "incompressible neo-Hookean solid, the seed paper's particle"),
+    ("gent", "Gent's finitely extensible solid: the neo-Hookean stress stiffened by "
+             "Jm / (Jm - (I1 - 3))"),
 )
 PROTOCOL = (
     ("steady", "a constant velocity gradient from t = 0"),

@@ -22,7 +22,7 @@ from .codes import (
 
 __all__ = ["AUTO_EXPLICIT", "CLASSIFICATION_DEFAULTS", "INTEGRATION_DEFAULTS", "METHODS",
            "PROTOCOL_CLASSIFICATION_DEFAULTS", "STEPPER_LABELS", "STIFF_BELOW_G",
-           "STUDY_PROTOCOLS", "stepper_codes", "stepper_of", "stiff_threshold"]
+           "STUDY_PROTOCOLS", "stepper_codes", "stepper_of", "stiff_threshold", "stiffness_G"]
 
 #: Integration settings and their defaults.
 INTEGRATION_DEFAULTS = {"t_end": 200.0, "rtol": 1e-6, "atol": 1e-9, "max_steps": 500_000,
@@ -65,13 +65,25 @@ def stepper_codes(method: str, g, stiff_below_G: float) -> np.ndarray:
     """The ``codes.STEPPER_*`` of each G under ``method``.
 
     ``"auto"`` is RODAS4 where ``G < stiff_below_G`` and ``codes.AUTO_EXPLICIT`` elsewhere: the
-    one rule of ``simulate`` and of the studies.
+    one rule of ``simulate`` and of the studies. For a viscous particle ``g`` is
+    :func:`stiffness_G` (G itself for a purely elastic one).
     """
     g = np.asarray(g, dtype=np.float64)
     if method != "auto":
         return np.full(g.shape, STEPPER_LABELS.index(method), dtype=np.int64)
     explicit = STEPPER_LABELS.index(AUTO_EXPLICIT)
     return np.where(g < stiff_below_G, STEPPER_RODAS4, explicit).astype(np.int64)
+
+
+def stiffness_G(G, viscosity_ratio, dim: int):
+    """The G that ``method = "auto"`` compares with ``stiff_below_G`` (numbers or arrays).
+
+    The stress relaxation that makes small G stiff has the rate ``2 / (G (3 + 2 kappa))`` (3-D)
+    or ``1 / (G (1 + kappa))`` (2-D) about the stress-free sphere (circle), P = K/5 (K/4) in
+    (3.19): the particle's viscosity kappa slows it, as G times ``1 + 2 kappa / 3``
+    (``1 + kappa``) would. At kappa = 0 this is G itself, exactly.
+    """
+    return G * (1.0 + viscosity_ratio * (2.0 / 3.0 if dim == 3 else 1.0))
 
 
 def stepper_of(g, method: str, stiff_below_g: float):

@@ -17,6 +17,7 @@ from ..settings import (
     STUDY_PROTOCOLS,
     stepper_codes,
     stiff_threshold,
+    stiffness_G,
 )
 from .schema import PROTOCOL_SUMMARY_COLUMNS, REGIME_LABELS, STATUS_LABELS
 
@@ -24,9 +25,11 @@ from .schema import PROTOCOL_SUMMARY_COLUMNS, REGIME_LABELS, STATUS_LABELS
 #: explicit stepper of "auto", Simpson window means, turn-limited steps; 3: the 3-D right-hand
 #: side's frame changes reordered, 3-D results differ in rounding; 4: a process that loaded
 #: kernels other processes had compiled could run a case through another dimension's or
-#: stepper's kernel, so datasets of revision 3 may hold such rows). Stored in a study's
-#: manifest: a dataset of another revision is not resumed, so no dataset mixes two engines.
-ENGINE_REVISION = 4
+#: stepper's kernel, so datasets of revision 3 may hold such rows; 5: the amplitudes, and the
+#: theta minima of the trembling test, from extremes located on the dense output). Stored in a
+#: study's manifest: a dataset of another revision is not resumed, so no dataset mixes two
+#: engines.
+ENGINE_REVISION = 5
 
 
 def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classification: dict,
@@ -36,11 +39,13 @@ def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classificat
     Parameters
     ----------
     cases : pandas.DataFrame
-        One row per case with the columns of :data:`CASE_COLUMNS` (already validated). A
-        ``protocol`` column (one value for the whole chunk, from
-        ``settings.STUDY_PROTOCOLS``; steady when absent) selects the flow protocol, whose case
-        columns (``schema.PROTOCOL_CASE_COLUMNS``: ``omega`` for oscillatory, ``t_off`` for
-        cessation) the table then also has.
+        One row per case with the columns of :data:`CASE_COLUMNS` (already validated). Without
+        the columns of the particle's constitution (``viscosity_ratio``, ``material``, ``Jm``)
+        the cases are the seed paper's elastic neo-Hookean particles. A ``protocol`` column
+        (one value for the whole chunk, from ``settings.STUDY_PROTOCOLS``; steady when absent)
+        selects the flow protocol, whose case columns (``schema.PROTOCOL_CASE_COLUMNS``:
+        ``omega`` for oscillatory, ``t_off`` for cessation) the table then also has; every
+        protocol runs with every material and viscosity ratio.
     dim : int
         2 or 3 (the whole study has one dimension).
     integration, classification : dict
@@ -53,15 +58,20 @@ def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classificat
     -------
     pandas.DataFrame
         ``cases`` followed by the protocol's ``schema.PROTOCOL_SUMMARY_COLUMNS``
-        (:data:`SUMMARY_COLUMNS` for steady flows), same row order.
+        (:data:`SUMMARY_COLUMNS` for steady flows), same row order; a steady study's
+        ``tau_*_final`` is the elastic stress (the Gent factor applied).
     """
-    from ..codes import PROTOCOL_LABELS, model_code
+    from ..codes import MATERIAL_LABELS, PROTOCOL_LABELS, model_code
     from ..kernels.drivers.batch import run_batch
     from ..kernels.model.params import pack_params
 
     protocol = chunk_protocol(cases)
     n = len(cases)
     g = cases["G"].to_numpy(np.float64)
+    kappa = _column(cases, "viscosity_ratio", 0.0)
+    jm = _column(cases, "Jm", np.inf)
+    materials = (cases["material"].to_numpy(dtype=object) if "material" in cases
+                 else np.full(n, "neo_hookean", dtype=object))
     shapes = np.empty((n, 5))
     shapes[:, 0] = cases["aspect_b"].to_numpy(np.float64)
     shapes[:, 1] = cases["aspect_c"].to_numpy(np.float64) if dim == 3 else 1.0
@@ -70,17 +80,34 @@ def evaluate_chunk(cases: pd.DataFrame, dim: int, integration: dict, classificat
     for i in range(3):
         for j in range(3):
             l0[:, i, j] = cases[f"L0_{i + 1}{j + 1}"].to_numpy(np.float64)
-    steppers = stepper_codes(integration.get("method", "auto"), g,
+    steppers = stepper_codes(integration.get("method", "auto"), stiffness_G(g, kappa, dim),
                              stiff_threshold(integration.get("stiff_below_G"), dim))
     protocol_params = {}
     if protocol == "oscillatory":
         protocol_params["omega"] = cases["omega"].to_numpy(np.float64)
     elif protocol == "cessation":
         protocol_params["t_off"] = cases["t_off"].to_numpy(np.float64)
-    model = model_code(dim, protocol=PROTOCOL_LABELS.index(protocol))
-    floats, ints = run_batch(model, shapes, pack_params(g, l0, **protocol_params),
-                             settings_vector(integration, classification, dim, protocol),
-                             steppers, threads)
+    protocol_code = PROTOCOL_LABELS.index(protocol)
+    params = pack_params(g, l0, kappa, jm, **protocol_params)
+    settings = settings_vector(integration, classification, dim, protocol)
+    labels = list(dict.fromkeys(materials))
+    if len(labels) == 1:  # a study has one material: the whole chunk at once
+        floats, ints = run_batch(
+            model_code(dim, 0, MATERIAL_LABELS.index(labels[0]), protocol_code), shapes,
+            params, settings, steppers, threads)
+    else:
+        floats = ints = None
+        for label in labels:
+            picked = np.flatnonzero(materials == label)
+            f_part, i_part = run_batch(
+                model_code(dim, 0, MATERIAL_LABELS.index(label), protocol_code),
+                shapes[picked], params[picked], settings, steppers[picked], threads)
+            if floats is None:
+                floats = np.empty((n, f_part.shape[1]))
+                ints = np.empty((n, i_part.shape[1]), dtype=i_part.dtype)
+            floats[picked], ints[picked] = f_part, i_part
+    if protocol == "steady":
+        _elastic_final_stress(floats, g, jm)
     return summary_frame(cases, floats, ints, protocol)
 
 
@@ -93,6 +120,29 @@ def chunk_protocol(cases: pd.DataFrame) -> str:
         raise ValueError(f"protocol: a chunk needs one protocol of {', '.join(STUDY_PROTOCOLS)},"
                          f" got {', '.join(map(str, values))}")
     return str(values[0])
+
+
+def _column(cases: pd.DataFrame, name: str, default: float) -> np.ndarray:
+    if name in cases:
+        return cases[name].to_numpy(np.float64)
+    return np.full(len(cases), default)
+
+
+def _elastic_final_stress(floats: np.ndarray, g: np.ndarray, jm: np.ndarray) -> None:
+    """``tau_*_final`` from the state's ``tau`` to the Gent elastic stress ``f tau``, in place.
+
+    ``f = 1 / (1 - (G / Jm) tr tau)`` (``kernels.model.materials.gent``; the trace is frame
+    invariant, NaN ``tau_cc`` in 2-D counts as 0). Rows with ``Jm = inf`` are left as they are.
+    """
+    from ..kernels.analysis.online import FLOAT_FIELDS
+
+    finite = np.isfinite(jm)
+    if not finite.any():
+        return
+    first = FLOAT_FIELDS.index("tau_aa_final")
+    block = floats[finite, first:first + 6]
+    trace = np.nansum(block[:, :3], axis=1)
+    floats[finite, first:first + 6] = block / (1.0 - g[finite] / jm[finite] * trace)[:, None]
 
 
 def settings_vector(integration: dict, classification: dict, dim: int,
@@ -136,6 +186,8 @@ def summary_frame(cases: pd.DataFrame, floats: np.ndarray, ints: np.ndarray,
     df["flow"] = df["flow"].astype("string")
     if "protocol" in df.columns:
         df["protocol"] = df["protocol"].astype("string")
+    if "material" in df:
+        df["material"] = df["material"].astype("string")
     return df
 
 

@@ -13,9 +13,21 @@ rate: the shear rate gamma-dot of simple shear, the extension rate of an extensi
 times (``t_stop``, ``period``, ...) are in ``1/rate`` and rates (``L0_ij``,
 ``log_aspect_rate``) in ``rate``, ``rad*rate`` for ``theta_rate``; ``G = mu_f rate / eta_s``
 uses the same rate.
+
+Schema versions (:data:`SCHEMA_VERSION`, in every part and the manifest): 1, the seed's
+elastic particle; 2 adds the particle's constitution after ``G`` (:data:`ADDED_COLUMNS`:
+``viscosity_ratio``, ``material``, ``Jm``) and reports ``tau_*_final`` as the elastic stress
+(identical for the neo-Hookean material). A dataset of version 1 is read with its own columns
+(:func:`columns_of` with ``version=1``), and :func:`softparticles.study.load` adds the new ones
+with the value every one of its cases had (:data:`LEGACY_VALUES`: an elastic neo-Hookean
+particle). Version 2 also names the flow protocol's columns (:data:`PROTOCOL_CASE_COLUMNS`,
+:data:`PROTOCOL_SUMMARY_COLUMNS`), which only a time-dependent study has: every dataset of
+version 1 is of a steady study, whose columns are unchanged.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pyarrow as pa
@@ -25,12 +37,17 @@ from ..codes import REGIME_LABELS, STATUS_LABELS, STEPPER_LABELS
 #: Every unit a column may have (see the module docstring).
 UNIT_NAMES = ("", "1", "deg", "rad", "1/rate", "rate", "rad*rate")
 #: Version of the part-file layout, stored in every part and the manifest.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 #: Input columns a case table must have (one row per case), with units.
 CASE_COLUMNS = (
     ("case_id", "int64", "", "stable index of the case in the study"),
     ("G", "float64", "1", "viscous/elastic stress ratio mu_f rate / eta_s, eq. (2.13)"),
+    ("viscosity_ratio", "float64", "1",
+     "Kelvin-Voigt viscosity ratio kappa: particle viscosity / fluid viscosity (0: elastic)"),
+    ("material", "string", "", "constitutive law: neo_hookean or gent (study.material)"),
+    ("Jm", "float64", "1",
+     "Gent extensibility, the limit of I1 - 3 (inf: no limit, the neo-Hookean solid)"),
     ("aspect_b", "float64", "1", "initial b/a (stress-free reference shape)"),
     ("aspect_c", "float64", "1", "initial c/a (NaN in 2-D)"),
     ("theta0_deg", "float64", "deg", "initial azimuth of axis a in the x1-x2 plane"),
@@ -80,7 +97,8 @@ SUMMARY_COLUMNS = (
     ("theta_final", "float64", "rad", "azimuth of axis a at t_stop (unwrapped)"),
     ("phi_final", "float64", "rad", "elevation of axis a at t_stop"),
     ("psi_final", "float64", "rad", "roll of b, c about a at t_stop"),
-    ("tau_aa_final", "float64", "1", "extra stress tau_aa in the particle axes at t_stop"),
+    ("tau_aa_final", "float64", "1",
+     "elastic extra stress tau_aa in the particle axes at t_stop"),
     ("tau_bb_final", "float64", "1", "tau_bb in the particle axes at t_stop"),
     ("tau_cc_final", "float64", "1", "tau_cc in the particle axes at t_stop (NaN in 2-D)"),
     ("tau_ab_final", "float64", "1", "tau_ab in the particle axes at t_stop"),
@@ -112,7 +130,7 @@ PROTOCOL_CASE_COLUMNS = {
 #: Summary columns of the oscillatory protocol (:mod:`.kernels.analysis.oscillatory`): the
 #: last complete cycle of the response; intrinsic quantities are per volume fraction.
 OSCILLATORY_SUMMARY_COLUMNS = (
-    ("status", "string", "", "solver status: ok, max_steps, step_underflow, non_finite"),
+    ("status", "string", "", f"solver status: {', '.join(STATUS_LABELS)}"),
     ("regime", "string", "", "periodic, stretching, undetermined, failed"),
     ("t_stop", "float64", "1/rate", "time the integration stopped (early or at t_end)"),
     ("early_stop", "bool", "", "stopped because the response was periodic"),
@@ -149,7 +167,7 @@ OSCILLATORY_SUMMARY_COLUMNS = (
 #: is the Taylor deformation of the principal stretches of B = I + G tau (the deformation from
 #: the rest shape, in any orientation; D itself for an initially round particle).
 CESSATION_SUMMARY_COLUMNS = (
-    ("status", "string", "", "solver status: ok, max_steps, step_underflow, non_finite"),
+    ("status", "string", "", f"solver status: {', '.join(STATUS_LABELS)}"),
     ("regime", "string", "", "recovered, stretching, undetermined, failed"),
     ("t_stop", "float64", "1/rate", "time the integration stopped (early or at t_end)"),
     ("early_stop", "bool", "", "stopped because the particle had recovered (rest_tol)"),
@@ -189,6 +207,11 @@ REFINE_COLUMNS = (
     ("refine_k", "int64", "", "node index along sampling.axes[2] on the finest lattice"),
 )
 COORDINATE_COLUMNS = tuple(name for name, *_ in REFINE_COLUMNS[1:])
+
+#: Case columns added in schema version 2 (the particle's constitution) ...
+ADDED_COLUMNS = {2: ("viscosity_ratio", "material", "Jm")}
+#: ... and the value they have for every case of a dataset written before them.
+LEGACY_VALUES = {"viscosity_ratio": 0.0, "material": "neo_hookean", "Jm": math.inf}
 
 CASE_NAMES = tuple(name for name, *_ in CASE_COLUMNS)
 COLUMNS = (*CASE_COLUMNS, *SUMMARY_COLUMNS)
@@ -234,34 +257,52 @@ def protocol_of(spec: dict) -> str:
     return spec["parameters"].get("protocol", "steady")
 
 
-def case_columns_of(spec: dict) -> tuple:
-    """Case column definitions: :data:`CASE_COLUMNS`, its ratio and protocol columns."""
-    return (*CASE_COLUMNS, *ratio_columns_of(spec), *PROTOCOL_CASE_COLUMNS[protocol_of(spec)])
+def missing_columns(version: int) -> tuple[str, ...]:
+    """The case columns that parts of schema ``version`` lack (added in later versions)."""
+    return tuple(name for added, names in sorted(ADDED_COLUMNS.items()) if added > version
+                 for name in names)
 
 
-def columns_of(spec: dict) -> tuple:
+def _without(columns, version: int) -> tuple:
+    missing = missing_columns(version)
+    return tuple(column for column in columns if column[0] not in missing)
+
+
+def case_columns_of(spec: dict, version: int = SCHEMA_VERSION) -> tuple:
+    """Case column definitions of a study: :data:`CASE_COLUMNS`, its ratio and protocol columns.
+
+    ``version``: the schema version of the parts (an older one lacks the columns added since).
+    """
+    return _without((*CASE_COLUMNS, *ratio_columns_of(spec),
+                     *PROTOCOL_CASE_COLUMNS[protocol_of(spec)]), version)
+
+
+def columns_of(spec: dict, version: int = SCHEMA_VERSION) -> tuple:
     """Column definitions of a study's parts: :data:`COLUMNS`, or with its extra columns.
 
     The ratio and protocol columns follow the case columns, the protocol's summary columns
     (:data:`PROTOCOL_SUMMARY_COLUMNS`) replace :data:`SUMMARY_COLUMNS`, the refine columns
-    follow them.
+    follow them. ``version``: the schema version of the parts (an older one lacks the columns
+    added since; every dataset of version 1 is of a steady study).
     """
     protocol = protocol_of(spec)
     extra = (*ratio_columns_of(spec), *PROTOCOL_CASE_COLUMNS[protocol])
     refine = refine_columns(spec) if is_refine(spec) else ()
-    if not extra and not refine and protocol == "steady":
+    if not extra and not refine and protocol == "steady" and version == SCHEMA_VERSION:
         return COLUMNS
-    return (*CASE_COLUMNS, *extra, *PROTOCOL_SUMMARY_COLUMNS[protocol], *refine)
+    return _without((*CASE_COLUMNS, *extra, *PROTOCOL_SUMMARY_COLUMNS[protocol], *refine),
+                    version)
 
 
-def schema_of(spec: dict) -> pa.Schema:
+def schema_of(spec: dict, version: int = SCHEMA_VERSION) -> pa.Schema:
     """Arrow schema of a study's parts: :data:`SCHEMA`, or with its extra columns."""
-    columns = columns_of(spec)
+    columns = columns_of(spec, version)
     return SCHEMA if columns is COLUMNS else arrow_schema(columns)
 
 
-__all__ = ["CASE_COLUMNS", "CESSATION_SUMMARY_COLUMNS", "COLUMNS", "DESCRIPTIONS",
-           "OSCILLATORY_SUMMARY_COLUMNS", "PROTOCOL_CASE_COLUMNS", "PROTOCOL_SUMMARY_COLUMNS",
-           "RATIO_COLUMNS", "REFINE_COLUMNS", "REGIME_LABELS",
-           "SCHEMA", "SCHEMA_VERSION", "STATUS_LABELS", "STEPPER_LABELS", "SUMMARY_COLUMNS",
-           "UNITS", "case_columns_of", "columns_of", "protocol_of", "schema_of"]
+__all__ = ["ADDED_COLUMNS", "CASE_COLUMNS", "CESSATION_SUMMARY_COLUMNS", "COLUMNS",
+           "DESCRIPTIONS", "LEGACY_VALUES", "OSCILLATORY_SUMMARY_COLUMNS",
+           "PROTOCOL_CASE_COLUMNS", "PROTOCOL_SUMMARY_COLUMNS", "RATIO_COLUMNS", "REFINE_COLUMNS",
+           "REGIME_LABELS", "SCHEMA", "SCHEMA_VERSION", "STATUS_LABELS", "STEPPER_LABELS",
+           "SUMMARY_COLUMNS", "UNITS", "case_columns_of", "columns_of", "missing_columns",
+           "protocol_of", "schema_of"]

@@ -17,6 +17,7 @@ from ...codes import STATUS_BUDGET, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_
 from ..analysis.observer import OBSERVERS, RETRY, STOP
 from ..math.linalg import EPS, copy_vector
 from ..model.flow import phase_models, protocol_breakpoint, protocol_max_step
+from ..model.limits import failure_cause
 from ..model.rhs import rhs
 from ..ode.control import STEP_ACCEPTED, STEP_REJECTED, all_finite, initial_step
 from ..ode.registry import attempt, initial_step_order
@@ -136,7 +137,8 @@ def integrate_phases(first, second, stepper, observer, model, params, ws, sws, o
     Returns
     -------
     int
-        ``codes.STATUS_*``.
+        ``codes.STATUS_*``; a failure at a limit of the model is named
+        (``model.limits.failure_cause``).
     """
     counts[0] = 0
     counts[1] = 0
@@ -214,5 +216,7 @@ def integrate_phases(first, second, stepper, observer, model, params, ws, sws, o
             break
     if status == STATUS_OK and not all_finite(y):
         status = STATUS_NON_FINITE
+    # Steps that failed at the material's extensibility limit or a singular polarization.
+    status = failure_cause(model, params, ws, y, status)
     observe_finish(observer, model, stepper, status, t, y, settings, counts, obs)
     return status
