@@ -220,6 +220,21 @@ def test_simulate_takes_the_flow_protocols(tmp_path, capsys):
     assert "--omega: only the oscillatory protocol takes omega" in capsys.readouterr().err
 
 
+def test_simulate_combines_the_protocols_with_the_materials(tmp_path):
+    # A viscous Gent particle in oscillatory shear and in cessation. At t = 0 the stress-free
+    # circle's intrinsic viscosity is the Newtonian inclusion's, 2 (kappa - 1) / (1 + kappa)
+    # (docs/linear-viscoelasticity.md): 1 at kappa = 3, where the elastic particle has -2.
+    path = tmp_path / "traj.csv"
+    for protocol in (["oscillatory", "--omega", "2"], ["cessation", "--t-off", "1"]):
+        assert main(["simulate", "--G", "0.3", "--dim", "2", "--protocol", *protocol,
+                     "--viscosity-ratio", "3", "--material", "gent", "--Jm", "2", "--t-end",
+                     "3", "--n-out", "4", "--out", str(path)]) == 0
+        df = pd.read_csv(path)
+        assert df.mu_int.iloc[0] == pytest.approx(1.0, rel=1e-12)
+        assert np.isfinite(df.Xi_12).all()
+    assert list(df.rate) == [1.0, 0.0, 0.0, 0.0]
+
+
 def test_simulate_orientation_is_in_degrees(tmp_path):
     path = tmp_path / "traj.csv"
     assert main(["simulate", "--G", "0.3", "--dim", "2", "--axes", "2,1",
