@@ -55,18 +55,21 @@ def frame_from_angles(angles):
     return rotation_from_angles(*angles)
 
 
-def model_rhs(dim, G, l0=SHEAR, shape_tensors=0, viscosity_ratio=0.0, material=0, Jm=np.inf):
-    """``f(y)`` of the package's right-hand side (a compiled kernel) for a steady flow ``l0``.
+def model_rhs(dim, G, l0=SHEAR, shape_tensors=0, protocol="steady", viscosity_ratio=0.0,
+              material=0, Jm=np.inf, **protocol_params):
+    """``f(y, t)`` of the package's right-hand side (a compiled kernel) for the flow ``l0``.
 
-    ``material`` is a ``codes.MATERIAL_*`` (``Jm`` its Gent extensibility).
+    A steady flow by default; ``protocol`` and its parameters (``omega``, ``t_off``) as for
+    ``pack_params``. ``material`` is a ``codes.MATERIAL_*`` (``Jm`` its Gent extensibility).
     """
-    from softparticles.codes import model_code
+    from softparticles.codes import PROTOCOL_LABELS, model_code
     from softparticles.kernels.model.layout import new_workspace
     from softparticles.kernels.model.params import pack_params
     from softparticles.kernels.model.rhs import compiled_rhs
 
-    kernel = compiled_rhs(model_code(dim, shape_tensors, material))
-    params = pack_params(G, l0, viscosity_ratio, Jm)
+    kernel = compiled_rhs(model_code(dim, shape_tensors, material,
+                                     PROTOCOL_LABELS.index(protocol)))
+    params = pack_params(G, l0, viscosity_ratio, Jm, **protocol_params)
     ws = new_workspace()
 
     def f(y, t=0.0):
@@ -79,10 +82,14 @@ def model_rhs(dim, G, l0=SHEAR, shape_tensors=0, viscosity_ratio=0.0, material=0
 
 
 def run_trajectory(dim, stepper, G, y0, frame, mu0, t_out, rtol=1e-10, atol=1e-12, h_fixed=0.0,
-                   max_steps=10**7, l0=SHEAR, h_max=np.inf, viscosity_ratio=0.0, material=0,
-                   Jm=np.inf):
-    """The trajectory kernel from ``y0``; returns ``(status, y_out, stats)``."""
-    from softparticles.codes import model_code
+                   max_steps=10**7, l0=SHEAR, h_max=np.inf, protocol="steady",
+                   viscosity_ratio=0.0, material=0, Jm=np.inf, **protocol_params):
+    """The trajectory kernel from ``y0``; returns ``(status, y_out, stats)``.
+
+    A steady flow by default; ``protocol`` and its parameters, the material and viscosity
+    ratio as for :func:`model_rhs`.
+    """
+    from softparticles.codes import PROTOCOL_LABELS, model_code
     from softparticles.kernels.drivers.trajectory import N_OBSERVABLES, integrate_trajectory
     from softparticles.kernels.model.params import pack_params
 
@@ -91,7 +98,8 @@ def run_trajectory(dim, stepper, G, y0, frame, mu0, t_out, rtol=1e-10, atol=1e-1
     y_out = np.full((m, n), np.nan)
     stats = np.zeros(4, dtype=np.int64)
     status = integrate_trajectory(
-        model_code(dim, 0, material), stepper, pack_params(G, l0, viscosity_ratio, Jm),
+        model_code(dim, 0, material, PROTOCOL_LABELS.index(protocol)), stepper,
+        pack_params(G, l0, viscosity_ratio, Jm, **protocol_params),
         np.ascontiguousarray(y0, dtype=float),
         np.ascontiguousarray(frame, dtype=float), mu0, t_out, rtol, atol, h_max, max_steps,
         h_fixed, y_out, np.full((m, 3, 3), np.nan), np.full((m, 3), np.nan),

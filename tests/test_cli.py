@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
@@ -199,6 +200,39 @@ def test_simulate_takes_the_apis_options(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 1 and "status max_steps (integration stopped at t = " in err
     assert "IntegrationWarning" not in err  # said once, in the command's words
+
+
+def test_simulate_takes_the_flow_protocols(tmp_path, capsys):
+    path = tmp_path / "traj.csv"
+    assert main(["simulate", "--G", "0.3", "--dim", "2", "--protocol", "oscillatory",
+                 "--strain-amplitude", "0.5", "--t-end", "3", "--n-out", "4", "--out",
+                 str(path)]) == 0
+    df = pd.read_csv(path)
+    t = df.t.to_numpy()
+    np.testing.assert_allclose(df.rate, np.cos(2.0 * t), atol=1e-12)
+    np.testing.assert_allclose(df.strain, np.sin(2.0 * t) / 2.0, atol=1e-12)
+    assert main(["simulate", "--G", "0.3", "--dim", "2", "--protocol", "cessation", "--t-off",
+                 "1", "--t-end", "3", "--n-out", "4", "--out", str(path)]) == 0
+    assert list(pd.read_csv(path).rate) == [1.0, 0.0, 0.0, 0.0]
+    with pytest.raises(SystemExit) as exit_info:
+        main(["simulate", "--G", "0.3", "--omega", "2", "--out", str(path)])
+    assert exit_info.value.code == 2
+    assert "--omega: only the oscillatory protocol takes omega" in capsys.readouterr().err
+
+
+def test_simulate_combines_the_protocols_with_the_materials(tmp_path):
+    # A viscous Gent particle in oscillatory shear and in cessation. At t = 0 the stress-free
+    # circle's intrinsic viscosity is the Newtonian inclusion's, 2 (kappa - 1) / (1 + kappa)
+    # (docs/linear-viscoelasticity.md): 1 at kappa = 3, where the elastic particle has -2.
+    path = tmp_path / "traj.csv"
+    for protocol in (["oscillatory", "--omega", "2"], ["cessation", "--t-off", "1"]):
+        assert main(["simulate", "--G", "0.3", "--dim", "2", "--protocol", *protocol,
+                     "--viscosity-ratio", "3", "--material", "gent", "--Jm", "2", "--t-end",
+                     "3", "--n-out", "4", "--out", str(path)]) == 0
+        df = pd.read_csv(path)
+        assert df.mu_int.iloc[0] == pytest.approx(1.0, rel=1e-12)
+        assert np.isfinite(df.Xi_12).all()
+    assert list(df.rate) == [1.0, 0.0, 0.0, 0.0]
 
 
 def test_simulate_orientation_is_in_degrees(tmp_path):

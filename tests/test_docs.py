@@ -5,6 +5,7 @@
 * docs/study-format.md: every example study validates, every setting and output column is
   documented there with the code's type, unit and default.
 * docs/python-api.md: every trajectory column is documented, its examples run.
+* docs/time-dependent-flows.md: every case and summary column and setting of a flow protocol.
 * docs/architecture.md: every file path it names exists.
 * docs/performance.md: every figure comes from the benchmark report it names, the latest one.
 * Every relative link of README.md, CHANGELOG.md and docs/ resolves, anchors included; the
@@ -20,9 +21,15 @@ import pytest
 
 from softparticles import __version__
 from softparticles.codes import REGIME_LABELS, STATUS_LABELS
-from softparticles.settings import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS
+from softparticles.settings import (
+    CLASSIFICATION_DEFAULTS,
+    INTEGRATION_DEFAULTS,
+    PROTOCOL_CLASSIFICATION_DEFAULTS,
+)
 from softparticles.study.schema import (
     CASE_COLUMNS,
+    PROTOCOL_CASE_COLUMNS,
+    PROTOCOL_SUMMARY_COLUMNS,
     RATIO_COLUMNS,
     REFINE_COLUMNS,
     SUMMARY_COLUMNS,
@@ -37,6 +44,7 @@ PYTHON_API = (DOCS / "python-api.md").read_text(encoding="utf-8")
 ARCHITECTURE = (DOCS / "architecture.md").read_text(encoding="utf-8")
 HOW_IT_WORKS = (DOCS / "how-it-works.md").read_text(encoding="utf-8")
 PERFORMANCE = (DOCS / "performance.md").read_text(encoding="utf-8")
+FLOWS_DOC = (DOCS / "time-dependent-flows.md").read_text(encoding="utf-8")
 
 #: The longest the README may grow (lines).
 README_MAX_LINES = 250
@@ -241,6 +249,27 @@ def test_every_simulate_argument_is_documented():
     documented = {name for row in table_rows(PYTHON_API, "| argument | meaning |")
                   for name in re.findall(r"`([A-Za-z0-9_]+)`", row[0])}
     assert set(inspect.signature(simulate).parameters) == documented
+
+
+# --- docs/time-dependent-flows.md -----------------------------------------------------------
+
+def test_every_protocol_column_and_setting_is_documented():
+    for protocol in ("oscillatory", "cessation"):
+        for name, *_ in (*PROTOCOL_CASE_COLUMNS[protocol], *PROTOCOL_SUMMARY_COLUMNS[protocol]):
+            assert f"`{name}`" in FLOWS_DOC, (protocol, name)
+        for key, value in PROTOCOL_CLASSIFICATION_DEFAULTS[protocol].items():
+            found = re.findall(rf"`{key} = ([^`]+)`", FLOWS_DOC)
+            assert found, (protocol, key)
+            written = found[0] == "true" if isinstance(value, bool) else float(found[0])
+            assert written == value, (protocol, key, found[0])
+
+
+def test_the_study_format_shows_an_oscillatory_study():
+    from softparticles.study import read_spec, sampling
+
+    example = next(code for code in study_examples() if "oscillatory" in code)
+    spec, _ = read_spec(tomllib.loads(example))
+    assert sampling.n_cases(spec) == 31 * 41  # as the page says
 
 
 # --- docs/architecture.md -------------------------------------------------------------------

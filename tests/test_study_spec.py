@@ -49,7 +49,12 @@ def test_defaults_are_filled_in():
 
 def test_every_setting_has_a_rule():
     assert set(spec_module.INTEGRATION_RULES) == set(INTEGRATION_DEFAULTS)
-    assert set(spec_module.CLASSIFICATION_RULES) == set(CLASSIFICATION_DEFAULTS)
+    # One rule per classification setting of any flow protocol (steady: CLASSIFICATION_DEFAULTS).
+    from softparticles.settings import PROTOCOL_CLASSIFICATION_DEFAULTS
+
+    assert PROTOCOL_CLASSIFICATION_DEFAULTS["steady"] == CLASSIFICATION_DEFAULTS
+    every = set().union(*map(set, PROTOCOL_CLASSIFICATION_DEFAULTS.values()))
+    assert set(spec_module.CLASSIFICATION_RULES) == every
 
 
 @pytest.mark.parametrize(("changes", "message"), [

@@ -9,7 +9,14 @@ import numpy as np
 import pandas as pd
 
 from . import checks
-from .codes import STATUS_BUDGET, STATUS_LABELS, STATUS_MAX_ASPECT, STATUS_OK, model_code
+from .codes import (
+    PROTOCOL_LABELS,
+    STATUS_BUDGET,
+    STATUS_LABELS,
+    STATUS_MAX_ASPECT,
+    STATUS_OK,
+    model_code,
+)
 from .compilation import announce, compiling_message, trajectory_kernel_state
 from .flows import resolve_flow
 from .settings import METHODS, STEPPER_LABELS, stepper_codes, stiff_threshold, stiffness_G
@@ -89,6 +96,10 @@ def simulate(
     shape_tensors="closed_form",
     method="auto",
     stiff_below_G=None,
+    protocol="steady",
+    omega=None,
+    strain_amplitude=None,
+    t_off=None,
     viscosity_ratio=0.0,
     material="neo_hookean",
     Jm=None,
@@ -98,10 +109,14 @@ def simulate(
     The particle is elastic (the seed paper's neo-Hookean solid, or Gent's finitely extensible
     one) and may have a solid viscosity (Kelvin-Voigt: stress ``-p I + 2 kappa D + tau_e``).
 
+    The far field is ``L0(t) = g(t) L_hat``: ``L_hat`` the velocity gradient of ``flow`` (or
+    ``velocity_gradient``) at unit rate, ``g`` the flow protocol's time dependence.
+
     Parameters
     ----------
     G : float
-        Ratio of viscous to elastic stress, ``mu_f * rate / eta_s`` (2.13); > 0.
+        Ratio of viscous to elastic stress, ``mu_f * rate / eta_s`` (2.13), of the rate (its
+        amplitude in an oscillatory flow); > 0.
     flow : str
         Named flow at unit rate: ``"shear"`` (u1 = x2), ``"planar_extension"``,
         ``"uniaxial_extension"``, ``"biaxial_extension"`` or ``"mixed"`` (needs ``lam``).
@@ -161,6 +176,19 @@ def simulate(
         viscosity ratio kappa it is compared with ``G (1 + 2 kappa / 3)`` (3-D) or
         ``G (1 + kappa)`` (2-D): the particle's viscosity slows the stiff stress relaxation
         (``settings.stiffness_G``).
+    protocol : str
+        Time dependence ``g(t)`` of the flow: ``"steady"`` (g = 1 from t = 0), ``"oscillatory"``
+        (g = cos(omega t): the rate amplitude is the unit, the strain amplitude 1/omega; give
+        ``omega`` or ``strain_amplitude``), ``"cessation"`` (g = 1 until ``t_off``, then 0) or
+        ``"rest"`` (g = 0: a particle given an initial stress ``tau0`` relaxes). Every protocol
+        works with every material and viscosity ratio.
+    omega : float, optional
+        Angular frequency of the oscillatory protocol, in units of the rate amplitude; > 0.
+    strain_amplitude : float, optional
+        Strain amplitude ``gamma_0 = 1/omega`` of the oscillatory protocol, instead of
+        ``omega``; > 0.
+    t_off : float, optional
+        Time at which the cessation protocol stops the flow, in (0, t_end].
     viscosity_ratio : float
         kappa >= 0, the particle's (Kelvin-Voigt) viscosity over the fluid's; 0 (default) is
         the seed paper's purely elastic particle, large values approach a rigid one (Jeffery
@@ -179,10 +207,12 @@ def simulate(
     pandas.DataFrame
         One row per output time; the columns are documented in ``docs/python-api.md``
         ("Trajectory columns"); the ``tau_*`` columns are the elastic stress ``tau_e`` and the
-        ``Xi_*`` columns ``tau_e + 2 (kappa - 1) D^p``.
+        ``Xi_*`` columns ``tau_e + 2 (kappa - 1) D^p``; ``rate`` (the applied rate g(t)) and
+        ``strain`` (the applied strain, the time integral of g) come last.
         ``attrs`` holds ``status`` (``codes.STATUS``), ``n_steps``, ``n_rejected``, ``n_rhs``,
         ``G``, ``dim``, ``velocity_gradient``, ``method`` (the stepper used),
-        ``viscosity_ratio``, ``material`` and ``Jm`` (None for the neo-Hookean material).
+        ``viscosity_ratio``, ``material`` and ``Jm`` (None for the neo-Hookean material),
+        ``protocol``, ``omega`` and ``t_off`` (None where the protocol has none).
     """
     # Every argument is checked before the kernels are imported or compiled, with the rules
     # (and messages) of the study spec's fields: softparticles.checks.
@@ -198,6 +228,7 @@ def simulate(
     atol = checks.positive_float(atol, "atol")
     h_max = checks.step_limit(h_max, "h_max")
     max_steps = checks.positive_int(max_steps, "max_steps")
+    omega, t_off = checks.protocol_parameters(protocol, omega, strain_amplitude, t_off, t_end)
     max_aspect = checks.aspect_limit(max_aspect, "max_aspect")
     max_cpu_seconds = checks.time_budget(max_cpu_seconds, "max_cpu_seconds")
     shape_tensors = checks.choice(shape_tensors, "shape_tensors", tuple(SHAPE_TENSOR_METHODS))
@@ -227,7 +258,8 @@ def simulate(
     if tau0 is not None:
         tau0 = _initial_stress_state(tau0, dim, G, jm)
 
-    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors], material_code)
+    model = model_code(dim, SHAPE_TENSOR_METHODS[shape_tensors], material_code,
+                       PROTOCOL_LABELS.index(protocol))
     if trajectory_kernel_state(model, stepper) == "compile":  # say so once, before the wait
         announce(("trajectory", model, stepper),
                  compiling_message(f"{dim}-D trajectory kernel", [method]))
@@ -244,10 +276,12 @@ def simulate(
     theta_out = np.full(m, np.nan)
     obs_out = np.full((m, N_OBSERVABLES), np.nan)
     stats = np.zeros(4, dtype=np.int64)
+    params = pack_params(G, l0, kappa, jm, **({} if omega is None else {"omega": omega}),
+                         **({} if t_off is None else {"t_off": t_off}))
     status = integrate_trajectory(
-        model, stepper, pack_params(G, l0, kappa, jm), y0, np.ascontiguousarray(frame), mu0,
-        t_out, rtol, atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out,
-        obs_out, stats, max_aspect, max_cpu_seconds,
+        model, stepper, params, y0, np.ascontiguousarray(frame), mu0, t_out, rtol,
+        atol, h_max, max_steps, 0.0, y_out, frame_out, mu_out, xi_out, theta_out, obs_out, stats,
+        max_aspect, max_cpu_seconds,
     )
     rows = int(stats[3]) - (1 if extra_row and stats[3] == m else 0)
     df = trajectory_frame(dim, t_out[:rows], y_out[:rows], frame_out[:rows], mu_out[:rows],
@@ -257,6 +291,7 @@ def simulate(
         status=STATUS_LABELS[status], n_steps=int(stats[0]), n_rejected=int(stats[1]),
         n_rhs=int(stats[2]), G=G, dim=dim, velocity_gradient=l0.tolist(), method=method,
         viscosity_ratio=kappa, material=material, Jm=None if Jm is None else jm,
+        protocol=protocol, omega=omega, t_off=t_off,
     )
     if status != STATUS_OK:
         t_last = t_out[stats[3] - 1] if stats[3] else 0.0
@@ -329,10 +364,11 @@ def trajectory_frame(dim, t, y, frame, mu, xi, theta, obs, G_over_Jm=0.0):
     """Assemble the output DataFrame from the kernel's per-row arrays.
 
     ``obs`` holds the kernels' observables per row (``kernels.analysis.sampler.OBSERVABLES``:
-    omega1, omega2, mu_int, N1, N2, phi, psi); the rest is presentation: semi-axes, D, the
-    tensors as columns, and NaN for angles that an equal pair of axes leaves undefined. The
-    ``tau`` columns are the elastic stress: the state's ``tau`` times the Gent factor
-    ``1 / (1 - (G / Jm) tr tau)`` when ``G_over_Jm`` is not 0.
+    omega1, omega2, mu_int, N1, N2, phi, psi, rate, strain); the rest is presentation:
+    semi-axes, D, the tensors as columns, and NaN for angles that an equal pair of axes leaves
+    undefined. The ``tau`` columns are the elastic stress: the state's ``tau`` times the Gent
+    factor ``1 / (1 - (G / Jm) tr tau)`` when ``G_over_Jm`` is not 0. The applied rate and
+    strain come last.
     """
     from .kernels.analysis.sampler import OBSERVABLES
     from .kernels.analysis.tracking import DEGENERATE
@@ -380,6 +416,6 @@ def trajectory_frame(dim, t, y, frame, mu, xi, theta, obs, G_over_Jm=0.0):
             if dim == 2 and (i == 2 or j == 2):
                 col = nan
             cols[f"{name}_{labels[i]}{labels[j]}"] = col
-    for name in ("mu_int", "N1", "N2"):
+    for name in ("mu_int", "N1", "N2", "rate", "strain"):
         cols[name] = observable[name]
     return pd.DataFrame(cols)

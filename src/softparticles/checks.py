@@ -80,6 +80,23 @@ def step_limit(value, name: str = "h_max") -> float:
     return out
 
 
+def end_time(value, name: str = "t_end") -> float:
+    """An end time: a number > 0, or inf (also ``"inf"``) where another limit ends the run.
+
+    The messages of a finite value are those of :func:`positive_float` (simulate's t_end),
+    so that a study's t_end and simulate's are refused in the same words; whether inf is
+    allowed depends on the study's protocol (``study.spec``).
+    """
+    if isinstance(value, str) and value == "inf":
+        return math.inf
+    out = real(value, name)
+    if math.isnan(out):
+        raise ValueError(f"{name}: must be finite, got {out}")
+    if not out > 0.0:
+        raise ValueError(f"{name}: must be > 0, got {out}")
+    return out
+
+
 def aspect_limit(value, name: str = "max_aspect") -> float:
     """A limit on the aspect ratio a_max/a_min: a number > 1, or inf (no limit)."""
     out = step_limit(value, name)
@@ -137,6 +154,15 @@ def positive_int(value, name: str) -> int:
         raise ValueError(f"{name}: expected an integer, got {value!r}")
     if value < 1:
         raise ValueError(f"{name}: must be >= 1, got {value}")
+    return int(value)
+
+
+def nonnegative_int(value, name: str) -> int:
+    """An integer >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}: expected an integer, got {value!r}")
+    if value < 0:
+        raise ValueError(f"{name}: must be >= 0, got {value}")
     return int(value)
 
 
@@ -226,6 +252,43 @@ def symmetric_tensor(value, dim: int, name: str) -> np.ndarray:
     if dim == 2 and (np.any(arr[2, :] != 0.0) or np.any(arr[:, 2] != 0.0)):
         raise ValueError(f"{name}: a 2-D stress has no x3 components")
     return 0.5 * (arr + arr.T)
+
+
+#: The flow protocols of ``simulate`` (``codes.PROTOCOL``), spelled out so that checking them
+#: imports nothing compiled.
+PROTOCOLS = ("steady", "oscillatory", "cessation", "rest")
+
+
+def protocol_parameters(protocol, omega, strain_amplitude, t_off, t_end=math.inf):
+    """``(omega, t_off)`` of a flow protocol, each None where the protocol has none.
+
+    ``oscillatory`` takes ``omega`` or ``strain_amplitude = 1/omega`` (> 0, not both);
+    ``cessation`` takes ``t_off`` in (0, t_end]; the others take neither.
+    """
+    if not isinstance(protocol, str) or protocol not in PROTOCOLS:
+        raise ValueError(f"protocol: expected one of {', '.join(PROTOCOLS)}, got {protocol!r}")
+    if protocol == "oscillatory":
+        if (omega is None) == (strain_amplitude is None):
+            raise ValueError("omega: the oscillatory protocol takes omega or strain_amplitude "
+                             "(= 1/omega), one of them")
+        if omega is not None:
+            omega = positive_float(omega, "omega")
+        else:
+            omega = 1.0 / positive_float(strain_amplitude, "strain_amplitude")
+    else:
+        for name, value in (("omega", omega), ("strain_amplitude", strain_amplitude)):
+            if value is not None:
+                raise ValueError(f"{name}: only the oscillatory protocol takes {name}, "
+                                 f"not {protocol!r}")
+    if protocol == "cessation":
+        if t_off is None:
+            raise ValueError("t_off: the cessation protocol needs t_off, the time the flow stops")
+        t_off = positive_float(t_off, "t_off")
+        if t_off > t_end:
+            raise ValueError(f"t_off: must not exceed t_end = {t_end}, got {t_off}")
+    elif t_off is not None:
+        raise ValueError(f"t_off: only the cessation protocol takes t_off, not {protocol!r}")
+    return omega, t_off
 
 
 def viscosity_ratio(value, name: str = "viscosity_ratio") -> float:

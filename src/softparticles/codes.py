@@ -6,9 +6,9 @@ example ``STATUS_OK``, ``REGIME_TUMBLING``, ``STEPPER_DOP853``), and the labels 
 ``<KIND>_LABELS``, that the outputs show. An entry here makes a status or a regime exist in
 every output (the criterion of a regime is in ``kernels/analysis/classify.py``); a stepper or a
 material also needs its kernel module, named after its label (``kernels/ode/<label>.py``,
-``kernels/model/materials/<label>.py``), which the registries there find by that name, and a
-flow protocol its rate factor ``g(t)`` in ``kernels/model/flow.py`` (``RATE_OF``). What else
-each needs: ``docs/architecture.md``, "How to add".
+``kernels/model/materials/<label>.py``, ``kernels/model/protocols/<label>.py``), which the
+registries there find by that name. What else each needs: ``docs/architecture.md``, "How to
+add".
 
 The model variant a kernel is compiled for (dimension, shape-tensor evaluation, material, flow
 protocol) is one integer, :func:`model_code`, so that kernels take one literal argument for all
@@ -40,6 +40,8 @@ REGIME = (
     ("stretching", "the aspect ratio grows without bound"),
     ("undetermined", "none of the above by t_end"),
     ("failed", "the integration did not succeed (see status)"),
+    ("periodic", "oscillatory flow: the response repeats with the forcing period"),
+    ("recovered", "after cessation: the particle relaxed to its rest shape, stress-free"),
 )
 STEPPER = (
     ("dopri5", "explicit Dormand-Prince 5(4)"),
@@ -57,6 +59,9 @@ MATERIAL = (
 )
 PROTOCOL = (
     ("steady", "a constant velocity gradient from t = 0"),
+    ("oscillatory", "g(t) = cos(omega t): unit rate amplitude, strain amplitude 1/omega"),
+    ("cessation", "g = 1 until t_off, then 0: the particle recovers its rest shape"),
+    ("rest", "g = 0: no flow, a pre-stressed particle relaxes (cessation after t_off)"),
 )
 
 #: The stepper ``method = "auto"`` uses where G is not below ``stiff_below_G``.

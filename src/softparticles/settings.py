@@ -21,8 +21,8 @@ from .codes import (
 )
 
 __all__ = ["AUTO_EXPLICIT", "CLASSIFICATION_DEFAULTS", "INTEGRATION_DEFAULTS", "METHODS",
-           "STEPPER_LABELS", "STIFF_BELOW_G", "stepper_codes", "stepper_of", "stiff_threshold",
-           "stiffness_G"]
+           "PROTOCOL_CLASSIFICATION_DEFAULTS", "STEPPER_LABELS", "STIFF_BELOW_G",
+           "STUDY_PROTOCOLS", "stepper_codes", "stepper_of", "stiff_threshold", "stiffness_G"]
 
 #: Integration settings and their defaults.
 INTEGRATION_DEFAULTS = {"t_end": 200.0, "rtol": 1e-6, "atol": 1e-9, "max_steps": 500_000,
@@ -37,6 +37,27 @@ CLASSIFICATION_DEFAULTS = {
     "max_aspect": 1e4,
     "min_amplitude": 1e-5,
     "early_stop": True,
+}
+
+
+#: The flow protocols a study can run (``codes.PROTOCOL``; "rest" has nothing to study).
+STUDY_PROTOCOLS = ("steady", "oscillatory", "cessation")
+#: Classification settings and their defaults by protocol (the steady ones:
+#: :data:`CLASSIFICATION_DEFAULTS`).
+PROTOCOL_CLASSIFICATION_DEFAULTS = {
+    "steady": CLASSIFICATION_DEFAULTS,
+    "oscillatory": {
+        "transient_cycles": 3,  # cycles before the periodicity test
+        "max_cycles": 500,  # the integration ends after this many cycles
+        "periodic_tol": 1e-5,  # estimated distance from the periodic response
+        "max_aspect": 1e4,
+        "early_stop": True,
+    },
+    "cessation": {
+        "rest_tol": 1e-4,  # the strain below which the particle has recovered
+        "max_aspect": 1e4,
+        "early_stop": True,
+    },
 }
 
 

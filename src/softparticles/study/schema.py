@@ -20,7 +20,9 @@ elastic particle; 2 adds the particle's constitution after ``G`` (:data:`ADDED_C
 (identical for the neo-Hookean material). A dataset of version 1 is read with its own columns
 (:func:`columns_of` with ``version=1``), and :func:`softparticles.study.load` adds the new ones
 with the value every one of its cases had (:data:`LEGACY_VALUES`: an elastic neo-Hookean
-particle).
+particle). Version 2 also names the flow protocol's columns (:data:`PROTOCOL_CASE_COLUMNS`,
+:data:`PROTOCOL_SUMMARY_COLUMNS`), which only a time-dependent study has: every dataset of
+version 1 is of a steady study, whose columns are unchanged.
 """
 
 from __future__ import annotations
@@ -60,7 +62,7 @@ CASE_COLUMNS = (
 #: Summary columns added by :func:`evaluate_chunk`, with units and meaning.
 SUMMARY_COLUMNS = (
     ("status", "string", "", f"solver status: {', '.join(STATUS_LABELS)}"),
-    ("regime", "string", "", ", ".join(REGIME_LABELS)),
+    ("regime", "string", "", ", ".join(REGIME_LABELS[:REGIME_LABELS.index("failed") + 1])),
     ("t_stop", "float64", "1/rate", "time the integration stopped (early or at t_end)"),
     ("early_stop", "bool", "", "stopped before t_end because the regime was settled"),
     ("settling_time", "float64", "1/rate",
@@ -108,6 +110,87 @@ SUMMARY_COLUMNS = (
     ("stepper", "string", "", "dop853, dopri5 or rodas4 (integration.method, stiff_below_G)"),
 )
 
+#: The case columns of each flow protocol beyond :data:`CASE_COLUMNS` (the flow's time
+#: dependence ``L0(t) = g(t) L_hat``, ``L_hat`` in the ``L0_ij`` columns), with units; they
+#: follow the ratio columns. A steady study has none (and no ``protocol`` column).
+PROTOCOL_CASE_COLUMNS = {
+    "steady": (),
+    "oscillatory": (
+        ("protocol", "string", "", "flow protocol: g(t) = cos(omega t)"),
+        ("omega", "float64", "rate",
+         "angular frequency of g = cos(omega t), in units of the rate amplitude"),
+        ("strain_amplitude", "float64", "1", "strain amplitude gamma_0 = 1/omega"),
+        ("De", "float64", "1", "Deborah number omega G (frequency x relaxation time)"),
+    ),
+    "cessation": (
+        ("protocol", "string", "", "flow protocol: g = 1 until t_off, then 0"),
+        ("t_off", "float64", "1/rate", "time the flow stops (g = 1 before, 0 from then on)"),
+    ),
+}
+#: Summary columns of the oscillatory protocol (:mod:`.kernels.analysis.oscillatory`): the
+#: last complete cycle of the response; intrinsic quantities are per volume fraction.
+OSCILLATORY_SUMMARY_COLUMNS = (
+    ("status", "string", "", f"solver status: {', '.join(STATUS_LABELS)}"),
+    ("regime", "string", "", "periodic, stretching, undetermined, failed"),
+    ("t_stop", "float64", "1/rate", "time the integration stopped (early or at t_end)"),
+    ("early_stop", "bool", "", "stopped because the response was periodic"),
+    ("settling_time", "float64", "1/rate",
+     "end of the first cycle that passed the periodicity test after the transient; NaN if none"),
+    ("n_cycles", "int64", "", "complete cycles integrated"),
+    ("periodic_error", "float64", "1",
+     "estimated distance of the state from the periodic response at the end of the last cycle "
+     "(scaled max norm, d_c / (1 - r) from the last two cycle-to-cycle differences)"),
+    ("eta_prime", "float64", "1",
+     "intrinsic dynamic viscosity eta': first harmonic of Xi_12 in phase with the rate, over "
+     "the rate amplitude"),
+    ("eta_double_prime", "float64", "1",
+     "intrinsic eta'': first harmonic of Xi_12 in phase with the strain, over the rate amplitude"),
+    ("G_prime", "float64", "1", "intrinsic storage modulus G' = omega eta''"),
+    ("G_double_prime", "float64", "1", "intrinsic loss modulus G'' = omega eta'"),
+    ("I3_I1", "float64", "1", "third over first harmonic amplitude of Xi_12"),
+    ("N1_mean", "float64", "1", "cycle mean of the first normal stress difference"),
+    ("N1_h2", "float64", "1", "amplitude of the second harmonic of N1"),
+    ("N2_mean", "float64", "1", "cycle mean of N2 (NaN in 2-D)"),
+    ("D_min", "float64", "1",
+     "smallest deformation (a_max - a_min)/(a_max + a_min) over the cycle"),
+    ("D_max", "float64", "1", "largest deformation over the cycle"),
+    ("theta_min", "float64", "rad",
+     "smallest azimuth of the longest axis in the x1-x2 plane over the cycle (unwrapped)"),
+    ("theta_max", "float64", "rad", "largest azimuth of the longest axis over the cycle"),
+    ("aspect_max", "float64", "1", "largest a_max/a_min reached"),
+    ("n_steps", "int64", "", "accepted steps"),
+    ("n_rejected", "int64", "", "rejected steps"),
+    ("n_rhs", "int64", "", "right-hand-side evaluations"),
+    ("stepper", "string", "", "dop853, dopri5 or rodas4 (integration.method, stiff_below_G)"),
+)
+#: Summary columns of the cessation protocol (:mod:`.kernels.analysis.recovery`). The strain
+#: is the Taylor deformation of the principal stretches of B = I + G tau (the deformation from
+#: the rest shape, in any orientation; D itself for an initially round particle).
+CESSATION_SUMMARY_COLUMNS = (
+    ("status", "string", "", f"solver status: {', '.join(STATUS_LABELS)}"),
+    ("regime", "string", "", "recovered, stretching, undetermined, failed"),
+    ("t_stop", "float64", "1/rate", "time the integration stopped (early or at t_end)"),
+    ("early_stop", "bool", "", "stopped because the particle had recovered (rest_tol)"),
+    ("D_off", "float64", "1", "deformation (a_max - a_min)/(a_max + a_min) at t_off"),
+    ("strain_off", "float64", "1", "deformation from the rest shape at t_off"),
+    ("theta_off", "float64", "rad",
+     "azimuth of the longest axis in the x1-x2 plane at t_off (NaN for a round shape)"),
+    ("recovery_time", "float64", "1/rate",
+     "time after t_off at which the strain fell to 1/e of its value at t_off"),
+    ("D_final", "float64", "1", "residual deformation of the shape at t_stop"),
+    ("strain_final", "float64", "1", "residual deformation from the rest shape at t_stop"),
+    ("theta_final", "float64", "rad", "azimuth of the longest axis at t_stop (NaN if round)"),
+    ("aspect_final", "float64", "1", "a_max/a_min at t_stop"),
+    ("aspect_max", "float64", "1", "largest a_max/a_min reached"),
+    ("n_steps", "int64", "", "accepted steps"),
+    ("n_rejected", "int64", "", "rejected steps"),
+    ("n_rhs", "int64", "", "right-hand-side evaluations"),
+    ("stepper", "string", "", "dop853, dopri5 or rodas4 (integration.method, stiff_below_G)"),
+)
+#: Summary columns by protocol.
+PROTOCOL_SUMMARY_COLUMNS = {"steady": SUMMARY_COLUMNS,
+                            "oscillatory": OSCILLATORY_SUMMARY_COLUMNS,
+                            "cessation": CESSATION_SUMMARY_COLUMNS}
 #: Case columns of a study that gives an axis as a ratio >= 1 (``parameters.a_over_b``), after
 #: :data:`CASE_COLUMNS`; ``aspect_b`` / ``aspect_c`` then hold their reciprocals.
 RATIO_COLUMNS = (
@@ -147,9 +230,11 @@ def arrow_schema(columns) -> pa.Schema:
 
 #: The Arrow schema of every part file (without the per-part key-value metadata).
 SCHEMA = arrow_schema(COLUMNS)
-UNITS = {name: units for name, _, units, _ in (*COLUMNS, *RATIO_COLUMNS, *REFINE_COLUMNS)}
-DESCRIPTIONS = {name: description
-                for name, _, _, description in (*COLUMNS, *RATIO_COLUMNS, *REFINE_COLUMNS)}
+_ALL_COLUMNS = (*RATIO_COLUMNS, *(c for cs in PROTOCOL_CASE_COLUMNS.values() for c in cs),
+                *(c for cs in PROTOCOL_SUMMARY_COLUMNS.values() for c in cs), *COLUMNS,
+                *REFINE_COLUMNS)
+UNITS = {name: units for name, _, units, _ in _ALL_COLUMNS}
+DESCRIPTIONS = {name: description for name, _, _, description in _ALL_COLUMNS}
 
 
 def is_refine(spec: dict) -> bool:
@@ -167,6 +252,11 @@ def ratio_columns_of(spec: dict) -> tuple:
     return tuple(column for column in RATIO_COLUMNS if column[0] in spec["parameters"])
 
 
+def protocol_of(spec: dict) -> str:
+    """The flow protocol of a validated spec (``parameters.protocol``; steady when absent)."""
+    return spec["parameters"].get("protocol", "steady")
+
+
 def missing_columns(version: int) -> tuple[str, ...]:
     """The case columns that parts of schema ``version`` lack (added in later versions)."""
     return tuple(name for added, names in sorted(ADDED_COLUMNS.items()) if added > version
@@ -179,23 +269,29 @@ def _without(columns, version: int) -> tuple:
 
 
 def case_columns_of(spec: dict, version: int = SCHEMA_VERSION) -> tuple:
-    """Case column definitions of a study: :data:`CASE_COLUMNS`, plus its ratio columns.
+    """Case column definitions of a study: :data:`CASE_COLUMNS`, its ratio and protocol columns.
 
     ``version``: the schema version of the parts (an older one lacks the columns added since).
     """
-    return _without((*CASE_COLUMNS, *ratio_columns_of(spec)), version)
+    return _without((*CASE_COLUMNS, *ratio_columns_of(spec),
+                     *PROTOCOL_CASE_COLUMNS[protocol_of(spec)]), version)
 
 
 def columns_of(spec: dict, version: int = SCHEMA_VERSION) -> tuple:
     """Column definitions of a study's parts: :data:`COLUMNS`, or with its extra columns.
 
-    The ratio columns follow the case columns, the refine columns the summary columns.
-    ``version``: the schema version of the parts (an older one lacks the columns added since).
+    The ratio and protocol columns follow the case columns, the protocol's summary columns
+    (:data:`PROTOCOL_SUMMARY_COLUMNS`) replace :data:`SUMMARY_COLUMNS`, the refine columns
+    follow them. ``version``: the schema version of the parts (an older one lacks the columns
+    added since; every dataset of version 1 is of a steady study).
     """
-    extra, refine = ratio_columns_of(spec), refine_columns(spec) if is_refine(spec) else ()
-    if not extra and not refine and version == SCHEMA_VERSION:
+    protocol = protocol_of(spec)
+    extra = (*ratio_columns_of(spec), *PROTOCOL_CASE_COLUMNS[protocol])
+    refine = refine_columns(spec) if is_refine(spec) else ()
+    if not extra and not refine and protocol == "steady" and version == SCHEMA_VERSION:
         return COLUMNS
-    return _without((*CASE_COLUMNS, *extra, *SUMMARY_COLUMNS, *refine), version)
+    return _without((*CASE_COLUMNS, *extra, *PROTOCOL_SUMMARY_COLUMNS[protocol], *refine),
+                    version)
 
 
 def schema_of(spec: dict, version: int = SCHEMA_VERSION) -> pa.Schema:
@@ -204,7 +300,9 @@ def schema_of(spec: dict, version: int = SCHEMA_VERSION) -> pa.Schema:
     return SCHEMA if columns is COLUMNS else arrow_schema(columns)
 
 
-__all__ = ["ADDED_COLUMNS", "CASE_COLUMNS", "COLUMNS", "DESCRIPTIONS", "LEGACY_VALUES",
-           "RATIO_COLUMNS", "REFINE_COLUMNS", "REGIME_LABELS",
-           "SCHEMA", "SCHEMA_VERSION", "STATUS_LABELS", "STEPPER_LABELS", "SUMMARY_COLUMNS",
-           "UNITS", "columns_of", "missing_columns", "schema_of"]
+__all__ = ["ADDED_COLUMNS", "CASE_COLUMNS", "CESSATION_SUMMARY_COLUMNS", "COLUMNS",
+           "DESCRIPTIONS", "LEGACY_VALUES", "OSCILLATORY_SUMMARY_COLUMNS",
+           "PROTOCOL_CASE_COLUMNS", "PROTOCOL_SUMMARY_COLUMNS", "RATIO_COLUMNS", "REFINE_COLUMNS",
+           "REGIME_LABELS", "SCHEMA", "SCHEMA_VERSION", "STATUS_LABELS", "STEPPER_LABELS",
+           "SUMMARY_COLUMNS", "UNITS", "case_columns_of", "columns_of", "missing_columns",
+           "protocol_of", "schema_of"]

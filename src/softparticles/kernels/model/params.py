@@ -15,7 +15,10 @@ new name here (and a keyword of :func:`pack_params`).
   exactly -2, and the kernels' ``x + (-2) y`` are then exactly the seed's ``x - 2 y``;
 * ``Jm``: the Gent material's extensibility (``inf``: no limit; unused by other materials), and
   ``G_over_Jm``, its ``G / Jm``, with which ``(I1 - 3) / Jm = (G / Jm) tr tau``
-  (:mod:`.materials.gent`).
+  (:mod:`.materials.gent`);
+* ``omega``, ``t_off``: the flow protocol's angular frequency (oscillatory: ``g = cos(omega
+  t)``) and cessation time (cessation: ``g = 0`` from ``t_off`` on), in units of the rate and
+  of 1/rate; ignored by the protocols that do not use them (:mod:`.protocols`).
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ PARAM_NAMES = (
     "G", "two_over_g",
     "L0_11", "L0_12", "L0_13", "L0_21", "L0_22", "L0_23", "L0_31", "L0_32", "L0_33",
     "viscosity_ratio", "viscous_contrast", "Jm", "G_over_Jm",
+    # The flow protocol's parameters.
+    "omega", "t_off",
 )
 N_PARAMS = len(PARAM_NAMES)
 PARAM_INDEX = {name: i for i, name in enumerate(PARAM_NAMES)}
@@ -37,9 +42,12 @@ P_VISCOSITY_RATIO = PARAM_INDEX["viscosity_ratio"]
 P_VISCOUS_CONTRAST = PARAM_INDEX["viscous_contrast"]
 P_JM = PARAM_INDEX["Jm"]
 P_G_OVER_JM = PARAM_INDEX["G_over_Jm"]
+P_OMEGA = PARAM_INDEX["omega"]
+P_T_OFF = PARAM_INDEX["t_off"]
 
 
-def pack_params(G, velocity_gradient, viscosity_ratio=0.0, Jm=np.inf) -> np.ndarray:
+def pack_params(G, velocity_gradient, viscosity_ratio=0.0, Jm=np.inf, *, omega=np.nan,
+                t_off=np.inf) -> np.ndarray:
     """The parameter vector (or one row per case) of :data:`PARAM_NAMES`.
 
     Parameters
@@ -50,6 +58,10 @@ def pack_params(G, velocity_gradient, viscosity_ratio=0.0, Jm=np.inf) -> np.ndar
         kappa >= 0 (checked by the callers, ``checks.viscosity_ratio``).
     Jm : float or float64[n]
         The Gent extensibility, > 0 or ``inf``.
+    omega : float or float64[n], optional
+        Angular frequency of the oscillatory protocol (unused by the others).
+    t_off : float or float64[n], optional
+        Cessation time of the cessation protocol (unused by the others).
 
     Returns
     -------
@@ -68,4 +80,6 @@ def pack_params(G, velocity_gradient, viscosity_ratio=0.0, Jm=np.inf) -> np.ndar
     out[..., P_JM] = jm
     # G/Jm is 0 without an extensibility limit (also for the G = inf of research tests).
     out[..., P_G_OVER_JM] = np.divide(g, jm, out=np.zeros(g.shape), where=np.isfinite(jm))
+    out[..., P_OMEGA] = omega
+    out[..., P_T_OFF] = t_off
     return out

@@ -22,7 +22,7 @@ import functools
 import math
 
 from ..._jit import jit, specialise_on_literal
-from ...codes import SHAPE_TENSORS_QUADRATURE, model_parts
+from ...codes import PROTOCOL_REST, PROTOCOL_STEADY, SHAPE_TENSORS_QUADRATURE, model_parts
 from ..math.linalg import eigh3_fast, sym_from_frame3, sym_to_frame3
 from ..math.shape_tensors import (
     PAIR_I,
@@ -31,7 +31,7 @@ from ..math.shape_tensors import (
     shape_coefficients_3d,
     shape_coefficients_quadrature_3d,
 )
-from .flow import rate_factor, velocity_gradient, velocity_gradient_in_frame
+from .flow import rate_derivative, rate_factor, velocity_gradient, velocity_gradient_in_frame
 from .layout import WS_ELASTIC_STRESS, pack_sym3, principal_frame_2d, unpack_sym3
 from .materials import elastic_stress_2d, elastic_stress_3d
 from .params import P_TWO_OVER_G, P_VISCOUS_CONTRAST
@@ -236,6 +236,80 @@ def _rhs_of(model):
 
 
 specialise_on_literal(rhs, _rhs_of, inline="always")
+
+
+def rhs_time_derivative(model, t, y, f, out, params, ws):
+    """``out = df/dt`` at ``(t, y)`` at fixed y, given ``f = f(t, y)``: one right-hand side.
+
+    The time enters only through ``g(t)``, and the right-hand side ``F(g, y) = F(0, y) + g
+    F_1(y)`` is affine in g: (3.19) and (3.20) are linear systems whose right-hand sides are
+    linear in ``L0 = g L_hat`` and in the elastic stress (a function of the state alone), and
+    (4.4) and the shape's equation are linear in ``D^p`` and ``W^p``, whatever the material. So
+    ``df/dt = g'(t) F_1(y)``, and ``F_1`` follows from ``f`` and one more right-hand side at a
+    compile-time rate: ``(f - F(0, y)) / g`` (the rest protocol) where ``|g| >= 1/2``, else
+    ``(F(1, y) - f) / (1 - g)`` (the steady protocol), neither dividing by less than 1/2.
+    Leaves ``ws`` holding the decomposition of ``y``.
+    """
+    _, _, _, protocol = model_parts(model)
+    g = rate_factor(protocol, t, params)
+    dg = rate_derivative(protocol, t, params)
+    if abs(g) >= 0.5:
+        _rhs_at(model, PROTOCOL_REST, t, y, out, params, ws)
+        scale = dg / g
+        for i in range(y.shape[0]):
+            out[i] = scale * (f[i] - out[i])
+    else:
+        _rhs_at(model, PROTOCOL_STEADY, t, y, out, params, ws)
+        scale = dg / (1.0 - g)
+        for i in range(y.shape[0]):
+            out[i] = scale * (out[i] - f[i])
+
+
+def _rhs_at(model, protocol, t, y, dydt, params, ws):
+    """:func:`rhs` of ``model``'s dimension, shape tensors and material under ``protocol``."""
+    dim, shape_tensors, material, _ = model_parts(model)
+    if dim == 2:
+        rhs_2d(material, protocol, t, y, dydt, params, ws)
+    else:
+        rhs_3d(shape_tensors, material, protocol, t, y, dydt, params, ws)
+
+
+def _rhs_time_derivative_of(model):
+    """:func:`rhs_time_derivative` of one model variant (only its dimension's code)."""
+    dim, shape_tensors, material, protocol = model_parts(model)
+    if dim == 2:
+        def impl_2d(model, t, y, f, out, params, ws):
+            g = rate_factor(protocol, t, params)
+            dg = rate_derivative(protocol, t, params)
+            if abs(g) >= 0.5:
+                rhs_2d(material, PROTOCOL_REST, t, y, out, params, ws)
+                scale = dg / g
+                for i in range(y.shape[0]):
+                    out[i] = scale * (f[i] - out[i])
+            else:
+                rhs_2d(material, PROTOCOL_STEADY, t, y, out, params, ws)
+                scale = dg / (1.0 - g)
+                for i in range(y.shape[0]):
+                    out[i] = scale * (out[i] - f[i])
+        return impl_2d
+
+    def impl_3d(model, t, y, f, out, params, ws):
+        g = rate_factor(protocol, t, params)
+        dg = rate_derivative(protocol, t, params)
+        if abs(g) >= 0.5:
+            rhs_3d(shape_tensors, material, PROTOCOL_REST, t, y, out, params, ws)
+            scale = dg / g
+            for i in range(y.shape[0]):
+                out[i] = scale * (f[i] - out[i])
+        else:
+            rhs_3d(shape_tensors, material, PROTOCOL_STEADY, t, y, out, params, ws)
+            scale = dg / (1.0 - g)
+            for i in range(y.shape[0]):
+                out[i] = scale * (out[i] - f[i])
+    return impl_3d
+
+
+specialise_on_literal(rhs_time_derivative, _rhs_time_derivative_of, inline="always")
 
 
 @functools.cache
