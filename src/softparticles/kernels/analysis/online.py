@@ -375,6 +375,22 @@ def _events(dim, stepper, model, params, ws, sws, t, h, transient, theta_start, 
 
 
 @jit(inline="always")
+def _turns(before, after):
+    """Whether a rate changes sign between the ends of a step."""
+    return (before > 0.0 and after <= 0.0) or (before < 0.0 and after >= 0.0)
+
+
+@jit(inline="always")
+def _any_extremum(dim, rate, rate1, rate2, floats):
+    """Whether theta has a minimum or b/a, c/a an extremum inside the step (rates' signs)."""
+    return ((floats[S_RATE_PREV] < 0.0 and rate >= 0.0)
+            or _turns(floats[S_RATE1_PREV], rate1)
+            or (dim == 3 and _turns(floats[S_RATE2_PREV], rate2)))
+
+
+# Called, not inlined: it runs in a few steps per period, and inlined it would be compiled
+# into every step loop.
+@jit
 def _interior_extremes(dim, stepper, model, params, ws, sws, t, h, s_half, s_osc, refined,
                        theta_start, rate, rate1, rate2, y, y_new, dense, counts, state):
     """Fold the extremes of theta, b/a and c/a inside the step into the signal ranges.
@@ -395,8 +411,7 @@ def _interior_extremes(dim, stepper, model, params, ws, sws, t, h, s_half, s_osc
         before = (floats[S_RATE_PREV] if j == S_THETA
                   else (floats[S_RATE1_PREV] if j == S_OMEGA1 else floats[S_RATE2_PREV]))
         after = rate if j == S_THETA else (rate1 if j == S_OMEGA1 else rate2)
-        turns = (before > 0.0 and after <= 0.0) or (before < 0.0 and after >= 0.0)
-        if not turns or (j == S_THETA and before > 0.0):  # theta's maxima: the events
+        if not _turns(before, after) or (j == S_THETA and before > 0.0):  # maxima: events
             continue
         variation = max(abs(sig_mid[j] - sig_prev[j]), abs(sig[j] - sig_mid[j]))
         if variation <= FLAT * (1.0 + abs(sig_mid[j])):
@@ -523,7 +538,7 @@ def step(dim, material, protocol, model, stepper, params, ws, sws, settings, t, 
                                            one_piece, y, y_new, f_new, dense, counts, state)
     s_half, s_osc, refined = _events(dim, stepper, model, params, ws, sws, t, h, transient,
                                      theta_start, rate, refined, y, y_new, dense, counts, state)
-    if t_new >= transient:
+    if t_new >= transient and _any_extremum(dim, rate, rate1, rate2, floats):
         _interior_extremes(dim, stepper, model, params, ws, sws, t, h, s_half, s_osc, refined,
                            theta_start, rate, rate1, rate2, y, y_new, dense, counts, state)
     _accumulate(dim, h, t_new, floats[S_FINAL_WINDOW], steady_tol, y_new, f_new, state)
