@@ -58,7 +58,14 @@ import bench_throughput as bt
 
 from softparticles.kernels.math.shape_tensors import shape_coefficients_2d_from_ratio
 from softparticles.kernels.model.layout import new_workspace, principal_frame_2d
-from softparticles.kernels.model.params import N_PARAMS, P_G, P_L0, P_TWO_OVER_G
+from softparticles.kernels.model.params import (
+    N_PARAMS,
+    P_G,
+    P_JM,
+    P_L0,
+    P_TWO_OVER_G,
+    P_VISCOUS_CONTRAST,
+)
 from softparticles.kernels.model.rhs import rhs
 
 OUTPUT_DIR = Path(__file__).resolve().parent / "output"
@@ -123,7 +130,7 @@ STIFF_G = (0.01, 0.1)
 NON_STIFF_G = (0.1, 10.0)  # the rest of W2, for the engine's accuracy there
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached: numba would not see changes of the package kernels it calls
 def solve_relaxation_2d(x, c, l0, ws):
     """Overwrite the stress of ``x`` with the solution of ``tau = x_tau + c D^p(tau; Psi_x)``.
 
@@ -150,19 +157,24 @@ def solve_relaxation_2d(x, c, l0, ws):
     x[4] = 0.5 * trace - half
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached: numba would not see changes of the package kernels it calls
 def _params(g, l0, two_over_g):
-    """The package's parameter vector of G and L0, with the relaxation rate 2/G set apart."""
+    """The package's parameter vector of G and L0, with the relaxation rate 2/G set apart.
+
+    The seed's particle: viscosity ratio 0 (``2 (kappa - 1) = -2``), no extensibility limit.
+    """
     out = np.zeros(N_PARAMS)
     out[P_G] = g
     out[P_TWO_OVER_G] = two_over_g
+    out[P_VISCOUS_CONTRAST] = -2.0
+    out[P_JM] = np.inf
     for i in range(3):
         for j in range(3):
             out[P_L0 + 3 * i + j] = l0[i, j]
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached: numba would not see changes of the package kernels it calls
 def _scaled_rms(y, y_new, err, rtol, atol):
     total = 0.0
     for i in range(y.size):
@@ -170,7 +182,7 @@ def _scaled_rms(y, y_new, err, rtol, atol):
     return math.sqrt(total / y.size)
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached: numba would not see changes of the package kernels it calls
 def ark5_integrate(y0, l0, g, t_end, rtol, atol, a_exp, a_imp, weights, err_weights):
     """ARK5(4)8L[2]SA from ``y0`` to ``t_end``.
 
@@ -248,7 +260,7 @@ def ark5_integrate(y0, l0, g, t_end, rtol, atol, a_exp, a_imp, weights, err_weig
     return y, accepted, rejected, n_rhs, n_solve, ok
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached: numba would not see changes of the package kernels it calls
 def extrapolation_integrate(y0, l0, g, t_end, rtol, atol, order, nodes):
     """IMEX Euler with extrapolation of order ``order``; returns like :func:`ark5_integrate`.
 
