@@ -42,7 +42,7 @@ def _evaluate_chunk():
 
 def _defaults():
     try:
-        from softparticles.study.evaluate import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS
+        from softparticles.settings import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS
     except ImportError:
         from softparticles.engine import CLASSIFICATION_DEFAULTS, INTEGRATION_DEFAULTS
     return INTEGRATION_DEFAULTS, CLASSIFICATION_DEFAULTS
@@ -69,6 +69,49 @@ def chunks(n2: int, n3: int):
     return out
 
 
+def flow_chunks(n: int):
+    """``(name, dim, cases, integration)`` of time-dependent and non-elastic chunks.
+
+    Oscillatory and cessation studies, and steady shear of Kelvin-Voigt and Gent particles, in
+    2-D and 3-D (for checkouts with flow protocols and materials: ``--flows``).
+    """
+    from bench_throughput import case_table
+
+    rng = np.random.default_rng(11)
+    out = []
+    for dim in (2, 3):
+        def base(g, dim=dim):
+            return case_table(g, rng.uniform(0.3, 1.0, n),
+                              rng.uniform(0.3, 1.0, n) if dim == 3 else np.full(n, np.nan),
+                              rng.uniform(0, 90, n), rng.uniform(0, 30, n) if dim == 3
+                              else np.zeros(n))
+        materials = dict(viscosity_ratio=rng.choice([0.0, 0.5, 2.0], n),
+                         material="gent" if dim == 3 else "neo_hookean",
+                         Jm=rng.uniform(5.0, 50.0, n) if dim == 3 else np.inf)
+        cases = base(10.0 ** rng.uniform(-1.5, 0.5, n)).assign(**materials)
+        out.append((f"{dim}d_materials", dim, cases, {"t_end": 80.0}))
+        omega = 10.0 ** rng.uniform(-1.0, 1.0, n)
+        cases = base(10.0 ** rng.uniform(-1.5, 0.5, n)).assign(
+            protocol="oscillatory", omega=omega, strain_amplitude=1.0 / omega,
+            viscosity_ratio=materials["viscosity_ratio"])
+        cases["De"] = cases["omega"] * cases["G"]
+        out.append((f"{dim}d_oscillatory", dim, cases, {"t_end": 60.0}))
+        cases = base(10.0 ** rng.uniform(-1.5, 0.5, n)).assign(
+            protocol="cessation", t_off=rng.uniform(2.0, 10.0, n), **materials)
+        out.append((f"{dim}d_cessation", dim, cases, {"t_end": 40.0}))
+    return out
+
+
+FLOW_TRAJECTORIES = (
+    dict(G=0.3, dim=2, protocol="oscillatory", omega=0.5, t_end=30.0, n_out=61),
+    dict(G=0.2, dim=3, protocol="oscillatory", omega=2.0, t_end=20.0, n_out=41,
+         viscosity_ratio=1.0),
+    dict(G=0.3, dim=2, protocol="cessation", t_off=5.0, t_end=20.0, n_out=41,
+         material="gent", Jm=20.0),
+    dict(G=0.1, dim=3, axes=(2.0, 1.0, 0.5), protocol="cessation", t_off=8.0, t_end=20.0,
+         n_out=41, viscosity_ratio=0.5, method="rodas4"),
+)
+
 TRAJECTORIES = (
     dict(G=0.3, dim=2, t_end=30.0, n_out=61),
     dict(G=0.05, dim=2, axes=(2.0, 1.0), t_end=40.0, n_out=81, method="dopri5"),
@@ -84,7 +127,7 @@ TRAJECTORIES = (
 )
 
 
-def produce(out: Path, n2: int, n3: int, particle: str) -> None:
+def produce(out: Path, n2: int, n3: int, particle: str, flows: bool = False) -> None:
     from softparticles import simulate
 
     evaluate_chunk = _evaluate_chunk()
@@ -96,7 +139,8 @@ def produce(out: Path, n2: int, n3: int, particle: str) -> None:
         extra.update(material="gent", Jm=np.inf)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
-    for name, dim, cases, settings in chunks(n2, n3):
+    for name, dim, cases, settings in [*chunks(n2, n3),
+                                       *(flow_chunks(max(n3 // 3, 8)) if flows else [])]:
         if particle != "default":
             cases = cases.assign(viscosity_ratio=0.0)
         for method in METHODS:
@@ -106,7 +150,7 @@ def produce(out: Path, n2: int, n3: int, particle: str) -> None:
             print(f"chunk {name} {method}: {len(frame)} cases", flush=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for k, kwargs in enumerate(TRAJECTORIES):
+        for k, kwargs in enumerate(TRAJECTORIES + (FLOW_TRAJECTORIES if flows else ())):
             df = simulate(**kwargs, **extra)
             results[f"simulate {k} {kwargs}"] = df
             print(f"simulate {k}: {len(df)} rows, {df.attrs['status']}", flush=True)
@@ -153,12 +197,15 @@ def main() -> int:
     p.add_argument("--cases-2d", type=int, default=200)
     p.add_argument("--cases-3d", type=int, default=150)
     p.add_argument("--particle", choices=("default", "kappa0", "gent-inf"), default="default")
+    p.add_argument("--flows", action="store_true",
+                   help="add oscillatory, cessation, Kelvin-Voigt and Gent chunks and "
+                        "trajectories (checkouts that have them)")
     c = sub.add_parser("compare")
     c.add_argument("ref", type=Path)
     c.add_argument("new", type=Path)
     args = parser.parse_args()
     if args.command == "produce":
-        produce(args.out, args.cases_2d, args.cases_3d, args.particle)
+        produce(args.out, args.cases_2d, args.cases_3d, args.particle, args.flows)
         return 0
     return compare(args.ref, args.new)
 

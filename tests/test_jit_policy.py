@@ -61,8 +61,9 @@ def test_only_the_allocating_kernels_keep_reference_counting():
     # The entry points are made on first use: the prange loop and the per-case and trajectory
     # kernels, which allocate each case's scratch, keep it; the step loop does not.
     from softparticles.codes import STEPPER_DOP853, model_code
+    from softparticles.kernels.analysis.observer import OBSERVERS
     from softparticles.kernels.drivers.batch import case_kernel, parallel_runner
-    from softparticles.kernels.drivers.loop import integrate_phases
+    from softparticles.kernels.drivers.loop import loop_for
     from softparticles.kernels.drivers.trajectory import trajectory_kernel
 
     oscillatory, cessation = model_code(3, protocol=1), model_code(2, protocol=2)
@@ -70,7 +71,8 @@ def test_only_the_allocating_kernels_keep_reference_counting():
                   case_kernel(oscillatory, STEPPER_DOP853), case_kernel(cessation, STEPPER_DOP853),
                   trajectory_kernel(3, STEPPER_DOP853)):
         assert entry.targetoptions.get("_nrt") is not False
-    assert integrate_phases.targetoptions.get("_nrt") is False
+    for observer in range(len(OBSERVERS)):
+        assert loop_for(observer).targetoptions.get("_nrt") is False
 
 
 def test_returning_an_array_is_refused_at_compile_time():

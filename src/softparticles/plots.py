@@ -30,9 +30,15 @@ import numpy as np
 import pandas as pd
 
 from .datasets import specs_of
-from .engine import CASE_COLUMNS, REGIME_LABELS, STATUS_LABELS, SUMMARY_COLUMNS
 from .study.refine import COORDINATE_COLUMNS, Lattice, boundary_pairs
-from .study.schema import PROTOCOL_CASE_COLUMNS, PROTOCOL_SUMMARY_COLUMNS
+from .study.schema import (
+    CASE_COLUMNS,
+    PROTOCOL_CASE_COLUMNS,
+    PROTOCOL_SUMMARY_COLUMNS,
+    REGIME_LABELS,
+    STATUS_LABELS,
+    SUMMARY_COLUMNS,
+)
 
 
 class PlotWarning(UserWarning):

@@ -42,7 +42,7 @@ MIN_SUBSTEP = 1e-9
 _PERMS3 = ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0))
 
 
-@jit
+@jit(inline="always")
 def _dot_cols(e, i, q, j):
     return e[0, i] * q[0, j] + e[1, i] * q[1, j] + e[2, i] * q[2, j]
 

@@ -34,7 +34,12 @@ from ..model.layout import n_state, new_workspace
 from ..model.params import N_PARAMS
 from ..ode.dense import N_DENSE
 from ..ode.registry import new_workspace as new_stepper_workspace
-from .loop import integrate
+from .loop import loop_constants, loop_for
+
+# The loop of each study observer: globals, for the per-case kernels to call.
+_loop_online = loop_for(OBSERVER_ONLINE)
+_loop_oscillatory = loop_for(OBSERVER_OSCILLATORY)
+_loop_recovery = loop_for(OBSERVER_RECOVERY)
 
 #: The settings vector of a chunk, in this order: the step loop's, then the observer's
 #: (:data:`SETTING_NAMES` for steady flows; :func:`setting_names` of a protocol).
@@ -95,16 +100,13 @@ def case_kernel(model, stepper):
         chunk's settings vector and its output rows.
     """
     dim, _, _, protocol = model_parts(model)
-    n = n_state(dim)
     observer = STUDY_OBSERVER[PROTOCOL_LABELS[protocol]]
-    if observer == OBSERVER_ONLINE:
-        return _steady_case_kernel(model, stepper, dim, n)
-    if observer == OBSERVER_OSCILLATORY:
-        return _oscillatory_case_kernel(model, stepper, dim, n)
-    return _recovery_case_kernel(model, stepper, dim, n)
+    factory = {OBSERVER_ONLINE: _steady_case_kernel, OBSERVER_OSCILLATORY: _oscillatory_case_kernel,
+               OBSERVER_RECOVERY: _recovery_case_kernel}[observer]
+    return factory(model, n_state(dim), *loop_constants(model, stepper))
 
 
-def _steady_case_kernel(model, stepper, dim, n):
+def _steady_case_kernel(model, n, first, second, dim, material, protocol, stepper):
     """:func:`case_kernel` with the steady flows' observer (:mod:`..analysis.online`)."""
 
     @jit(allocates=True)
@@ -115,17 +117,18 @@ def _steady_case_kernel(model, stepper, dim, n):
         case_shape(dim, shape[0], shape[1], mu_lab)
         y = np.empty(n)
         initial_state(dim, e, mu_lab, np.zeros((3, 3)), np.empty((3, 3)), y)
-        integrate(stepper, OBSERVER_ONLINE, model, params, new_workspace(),
-                  new_stepper_workspace(stepper, n), (state, fout, iout),
-                  settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
-                  np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n), np.empty(n),
-                  settings[T_END], settings[RTOL], settings[ATOL], settings[H_MAX],
-                  int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS], 0.0)
+        _loop_online(first, second, dim, material, protocol, stepper, model, params,
+                     new_workspace(), new_stepper_workspace(stepper, n), (state, fout, iout),
+                     settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
+                     np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n),
+                     np.empty(n), settings[T_END], settings[RTOL], settings[ATOL],
+                     settings[H_MAX], int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS],
+                     0.0)
 
     return run_case
 
 
-def _oscillatory_case_kernel(model, stepper, dim, n):
+def _oscillatory_case_kernel(model, n, first, second, dim, material, protocol, stepper):
     """:func:`case_kernel` with the oscillatory flows' observer (:mod:`..analysis.oscillatory`)."""
 
     @jit(allocates=True)
@@ -136,17 +139,18 @@ def _oscillatory_case_kernel(model, stepper, dim, n):
         case_shape(dim, shape[0], shape[1], mu_lab)
         y = np.empty(n)
         initial_state(dim, e, mu_lab, np.zeros((3, 3)), np.empty((3, 3)), y)
-        integrate(stepper, OBSERVER_OSCILLATORY, model, params, new_workspace(),
-                  new_stepper_workspace(stepper, n), (state, fout, iout),
-                  settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
-                  np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n), np.empty(n),
-                  settings[T_END], settings[RTOL], settings[ATOL], settings[H_MAX],
-                  int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS], 0.0)
+        _loop_oscillatory(first, second, dim, material, protocol, stepper, model, params,
+                          new_workspace(), new_stepper_workspace(stepper, n), (state, fout, iout),
+                          settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
+                          np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n),
+                          np.empty(n), settings[T_END], settings[RTOL], settings[ATOL],
+                          settings[H_MAX], int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS],
+                          0.0)
 
     return run_case
 
 
-def _recovery_case_kernel(model, stepper, dim, n):
+def _recovery_case_kernel(model, n, first, second, dim, material, protocol, stepper):
     """:func:`case_kernel` with the cessation observer (:mod:`..analysis.recovery`)."""
 
     @jit(allocates=True)
@@ -157,12 +161,13 @@ def _recovery_case_kernel(model, stepper, dim, n):
         case_shape(dim, shape[0], shape[1], mu_lab)
         y = np.empty(n)
         initial_state(dim, e, mu_lab, np.zeros((3, 3)), np.empty((3, 3)), y)
-        integrate(stepper, OBSERVER_RECOVERY, model, params, new_workspace(),
-                  new_stepper_workspace(stepper, n), (state, fout, iout),
-                  settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
-                  np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n), np.empty(n),
-                  settings[T_END], settings[RTOL], settings[ATOL], settings[H_MAX],
-                  int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS], 0.0)
+        _loop_recovery(first, second, dim, material, protocol, stepper, model, params,
+                       new_workspace(), new_stepper_workspace(stepper, n), (state, fout, iout),
+                       settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
+                       np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n),
+                       np.empty(n), settings[T_END], settings[RTOL], settings[ATOL],
+                       settings[H_MAX], int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS],
+                       0.0)
 
     return run_case
 

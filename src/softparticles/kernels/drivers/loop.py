@@ -1,8 +1,9 @@
 """The one step loop: every integration, ``simulate``'s and the studies', runs through it.
 
-:func:`integrate` is specialised at compile time for a (stepper, observer, model variant)
-triple, all three compile-time constants: the stepper's attempt (:mod:`..ode.registry`), the
-observer's start/step/finish (:mod:`..analysis.observer`) and the model's right-hand side
+:func:`integrate_phases` is written once; :func:`loop_for` compiles it with an observer's
+start/step/finish (:mod:`..analysis.observer`), and each call specialises it for a stepper and
+a model variant, compile-time constants (:func:`loop_constants`): the stepper's attempt
+(:mod:`..ode.registry`), the observer's kernels and the model's right-hand side
 (:mod:`..model.rhs`) are each compiled for exactly that choice. The flow protocol of the
 variant decides where steps end, how long they may be and which autonomous variants the
 stepper integrates (:mod:`..model.flow`); for the steady protocol none of this changes a step.
@@ -10,9 +11,11 @@ stepper integrates (:mod:`..model.flow`); for the steady protocol none of this c
 
 from __future__ import annotations
 
+import functools
 import importlib
+import types
 
-from ..._jit import forwarding, jit, specialise_on_literal
+from ..._jit import jit
 from ...codes import STATUS_BUDGET, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK, model_parts
 from ..analysis.observer import OBSERVERS, RETRY, STOP
 from ..math.linalg import EPS, copy_vector
@@ -29,71 +32,33 @@ BUDGET_CHECK_EVERY = 64
 #: A budget longer than this (seconds) is no budget: it keeps the deadline in int64.
 _NO_BUDGET_BEYOND = 1e9
 
+#: The observer kernels :func:`integrate_phases` calls: bound in each loop's globals by
+#: :func:`loop_for` to the ``start``, ``step`` and ``finish`` of its observer.
+observer_start = observer_step = observer_finish = None
+
 _OBSERVER_MODULES = tuple(importlib.import_module(f"..analysis.{name}", __package__)
                           for name in OBSERVERS)
 
 
-def observe_start(observer, model, params, ws, settings, t_end, y, f, obs):
-    """``start`` of ``observer`` for the model variant ``model`` (both compile-time codes)."""
-    dim, _, material, protocol = model_parts(model)
-    _OBSERVER_MODULES[observer].start(dim, material, protocol, params, ws, settings, t_end, y, f,
-                                      obs)
+def loop_constants(model, stepper):
+    """The leading, compile-time arguments of a loop (:func:`loop_for`) for a model variant.
 
-
-def observe_step(observer, model, stepper, params, ws, sws, settings, t, t_new, h, last, y,
-                 y_new, f_new, dense, counts, obs):
-    """``step`` of ``observer``: after an accepted step; returns its action."""
-    dim, _, material, protocol = model_parts(model)
-    return _OBSERVER_MODULES[observer].step(dim, material, protocol, model, stepper, params, ws,
-                                            sws, settings, t, t_new, h, last, y, y_new, f_new,
-                                            dense, counts, obs)
-
-
-def observe_finish(observer, model, stepper, status, t, y, settings, counts, obs):
-    """``finish`` of ``observer``, with the final status."""
-    dim, _, material, protocol = model_parts(model)
-    _OBSERVER_MODULES[observer].finish(dim, material, protocol, stepper, status, t, y, settings,
-                                       counts, obs)
-
-
-def _observer_call(plain, kernel_name):
-    def implementation_for(observer, model):
-        dim, _, material, protocol = model_parts(model)
-        kernel = getattr(_OBSERVER_MODULES[observer], kernel_name)
-        return forwarding(plain, kernel, dim, material, protocol)
-    return implementation_for
-
-
-for _plain, _name in ((observe_start, "start"), (observe_step, "step"),
-                      (observe_finish, "finish")):
-    specialise_on_literal(_plain, _observer_call(_plain, _name), literals=2, inline="always")
-
-
-def integrate(stepper, observer, model, params, ws, sws, obs, settings, y, f, y_new, f_new,
-              dense, counts, y_tmp, f_tmp, t_end, rtol, atol, h_max, max_steps, max_cpu_seconds,
-              h_fixed):
-    """Integrate from (0, y) to ``t_end`` (or until the observer stops it); returns the status.
-
-    :func:`integrate_phases` with the model variant's phases (``flow.phase_models``), which
-    compiled code resolves at compile time. Arguments as there, without the phases.
+    ``(first, second, dim, material, protocol, stepper)``: the autonomous variants of the two
+    phases (``flow.phase_models``), the parts of ``model`` an observer is specialised on and the
+    stepper. A kernel holds them as closure constants, so they reach the loop as literals.
     """
-    first, second = phase_models(model)
-    return integrate_phases(first, second, stepper, observer, model, params, ws, sws, obs,
-                            settings, y, f, y_new, f_new, dense, counts, y_tmp, f_tmp, t_end,
-                            rtol, atol, h_max, max_steps, max_cpu_seconds, h_fixed)
+    dim, _, material, protocol = model_parts(model)
+    return (*phase_models(model), dim, material, protocol, stepper)
 
 
-specialise_on_literal(
-    integrate,
-    lambda stepper, observer, model: forwarding(integrate, integrate_phases, *phase_models(model)),
-    literals=3, inline="always")
-
-
-@jit
-def integrate_phases(first, second, stepper, observer, model, params, ws, sws, obs, settings, y,
-                     f, y_new, f_new, dense, counts, y_tmp, f_tmp, t_end, rtol, atol, h_max,
-                     max_steps, max_cpu_seconds, h_fixed):
+def integrate_phases(first, second, dim, material, protocol, stepper, model, params, ws, sws, obs,
+                     settings, y, f, y_new, f_new, dense, counts, y_tmp, f_tmp, t_end, rtol, atol,
+                     h_max, max_steps, max_cpu_seconds, h_fixed):
     """Integrate from (0, y) to ``t_end`` (or until the observer stops it); returns the status.
+
+    The code of every loop: called only as compiled by :func:`loop_for`, whose observer's
+    ``start``, ``step`` and ``finish`` are its ``observer_start``, ``observer_step`` and
+    ``observer_finish``.
 
     Steps end on the protocol's breakpoints (``flow.protocol_breakpoint``: the end of every
     cycle of an oscillatory flow, the cessation time) and are no longer than its
@@ -103,11 +68,10 @@ def integrate_phases(first, second, stepper, observer, model, params, ws, sws, o
 
     Parameters
     ----------
-    first, second : int
-        ``codes.model_code`` of the two phases (``flow.phase_models``; compile-time constants).
-    stepper, observer, model : int
-        ``codes.STEPPER_*``, ``analysis.observer.OBSERVER_*``, ``codes.model_code``
-        (compile-time constants).
+    first, second, dim, material, protocol, stepper : int
+        :func:`loop_constants` of ``model`` (compile-time constants).
+    model : int
+        ``codes.model_code`` (a compile-time constant).
     params : float64[N_PARAMS]
         The case's parameters (:mod:`..model.params`).
     ws, sws, obs
@@ -144,7 +108,7 @@ def integrate_phases(first, second, stepper, observer, model, params, ws, sws, o
     counts[1] = 0
     rhs(first, 0.0, y, f, params, ws)
     counts[2] = 1  # f(y0)
-    observe_start(observer, model, params, ws, settings, t_end, y, f, obs)
+    observer_start(dim, material, protocol, params, ws, settings, t_end, y, f, obs)
     if h_fixed > 0.0:
         h = h_fixed
     else:
@@ -190,8 +154,8 @@ def integrate_phases(first, second, stepper, observer, model, params, ws, sws, o
             break
         last = lands and t_stop == t_end
         t_new = t_stop if lands else t + h
-        action = observe_step(observer, model, stepper, params, ws, sws, settings, t, t_new, h,
-                              last, y, y_new, f_new, dense, counts, obs)
+        action = observer_step(dim, material, protocol, model, stepper, params, ws, sws,
+                               settings, t, t_new, h, last, y, y_new, f_new, dense, counts, obs)
         if action == RETRY:  # counted as a rejected step
             counts[0] -= 1
             counts[1] += 1
@@ -218,5 +182,27 @@ def integrate_phases(first, second, stepper, observer, model, params, ws, sws, o
         status = STATUS_NON_FINITE
     # Steps that failed at the material's extensibility limit or a singular polarization.
     status = failure_cause(model, params, ws, y, status)
-    observe_finish(observer, model, stepper, status, t, y, settings, counts, obs)
+    observer_finish(dim, material, protocol, stepper, status, t, y, settings, counts, obs)
     return status
+
+
+@functools.cache
+def loop_for(observer):
+    """The step loop with the kernels of ``observer`` (an ``OBSERVER_*`` code), compiled.
+
+    :func:`integrate_phases`' code with the observer module's ``start``, ``step`` and
+    ``finish`` as its globals ``observer_start``, ``observer_step``, ``observer_finish``, so the
+    observer's step (inlined where it says so) is part of the loop as written: no dispatch
+    layer in between to type, optimise and emit once more. Call it with
+    :func:`loop_constants` first. The loop is named after the observer and its other choices
+    are literal arguments, so every variant has its own symbol; it is not cached on its own
+    but compiled into (and cached with) the kernel that calls it.
+    """
+    module = _OBSERVER_MODULES[observer]
+    scope = {**globals(), "observer_start": module.start, "observer_step": module.step,
+             "observer_finish": module.finish}
+    function = types.FunctionType(integrate_phases.__code__, scope, integrate_phases.__name__,
+                                  integrate_phases.__defaults__)
+    function.__qualname__ = f"integrate_phases[observer={OBSERVERS[observer]}]"
+    function.__doc__ = integrate_phases.__doc__
+    return jit(function, cache=False)

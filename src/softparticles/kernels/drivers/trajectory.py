@@ -18,7 +18,9 @@ from ..analysis.sampler import N_OBSERVABLES, OBSERVABLES, STRETCHED, new_state
 from ..model.layout import n_state, new_workspace
 from ..ode.dense import N_DENSE
 from ..ode.registry import new_workspace as new_stepper_workspace
-from .loop import integrate
+from .loop import loop_constants, loop_for
+
+_loop_sampler = loop_for(OBSERVER_SAMPLER)
 
 
 @functools.cache
@@ -33,6 +35,7 @@ def trajectory_kernel(model, stepper):
         max_cpu_seconds) -> status``, see :func:`integrate_trajectory`.
     """
     n = n_state(model_parts(model)[0])
+    first, second, dim, material, protocol, stepper = loop_constants(model, stepper)
 
     @jit(allocates=True)
     def run(params, y0, e0, mu0, t_out, rtol, atol, h_max, max_steps, h_fixed, y_out, frame_out,
@@ -41,11 +44,12 @@ def trajectory_kernel(model, stepper):
         counts = np.zeros(3, dtype=np.int64)
         settings = np.empty(1)
         settings[0] = ln_max_aspect
-        status = integrate(stepper, OBSERVER_SAMPLER, model, params, new_workspace(),
-                           new_stepper_workspace(stepper, n), obs, settings, y0.copy(),
-                           np.empty(n), np.empty(n), np.empty(n), np.empty((N_DENSE, n)),
-                           counts, np.empty(n), np.empty(n), t_out[t_out.shape[0] - 1], rtol,
-                           atol, h_max, max_steps, max_cpu_seconds, h_fixed)
+        status = _loop_sampler(first, second, dim, material, protocol, stepper, model, params,
+                               new_workspace(), new_stepper_workspace(stepper, n), obs, settings,
+                               y0.copy(), np.empty(n), np.empty(n), np.empty(n),
+                               np.empty((N_DENSE, n)), counts, np.empty(n), np.empty(n),
+                               t_out[t_out.shape[0] - 1], rtol, atol, h_max, max_steps,
+                               max_cpu_seconds, h_fixed)
         stats[0] = counts[0]
         stats[1] = counts[1]
         stats[2] = counts[2]
