@@ -13,7 +13,12 @@ take the model variant's parts ``(dim, material, protocol)`` as compile-time con
 * ``finish(dim, material, protocol, stepper, status, t, y, settings, counts, obs)``: at the end,
   with the final status.
 
-``obs`` is the observer's own tuple of arrays; ``settings`` the case's settings vector.
+``obs`` is the observer's own tuple of arrays; ``settings`` the case's settings vector. A
+studies' observer (:data:`STUDY_OBSERVER`) also has ``new_state(n)``, which allocates the first
+member of ``obs`` (the per-case kernel passes ``(state, float_row, int_row)``), the slots
+``STATE_FRAME`` and ``STATE_LOG_AXES`` of that state where the kernel writes the case's
+initial frame and log squared axes, and the names of its output row (``FLOAT_FIELDS``,
+``INT_FIELDS``) and of its settings (``SETTINGS``; ``ANALYSIS_SETTINGS`` in ``online``).
 """
 
 from __future__ import annotations

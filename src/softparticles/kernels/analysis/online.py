@@ -119,6 +119,9 @@ S_STEADY_SINCE, S_LNASP_MAX, S_RATE_PREV, S_RESIDUAL, S_D0_12, S_MAX_LN_ASPECT =
 S_FINAL_WINDOW = 6  # start of the final window
 S_RATE1_PREV, S_RATE2_PREV = 7, 8  # rates of ln(b/a), ln(c/a) at the last step's end
 N_FLOAT_STATE = 9
+#: Slots of the initial frame and log squared axes in the state (written by the batch driver).
+STATE_FRAME = 4
+STATE_LOG_AXES = 13
 #: A signal varying by less than this (relative) over a step is not searched for an extremum.
 FLAT = 1e-12
 

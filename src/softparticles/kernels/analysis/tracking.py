@@ -56,7 +56,7 @@ def _det3(e):
     )
 
 
-@jit
+@jit(inline="always")
 def _align_pair(e_new, i, j, e_prev):
     """Rotate columns i, j of e_new within their plane to best match those of e_prev."""
     ii = _dot_cols(e_new, i, e_prev, i)
@@ -226,7 +226,7 @@ def update_established(dim, mu, established):
             established[2] = 1
 
 
-@jit
+@jit(inline="always")
 def _swap(e, mu, i, j):
     for r in range(3):
         v = e[r, i]

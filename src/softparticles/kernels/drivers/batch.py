@@ -13,6 +13,7 @@ inputs, never on the thread count or the chunk it is in.
 from __future__ import annotations
 
 import functools
+from types import FunctionType
 
 import numba
 import numpy as np
@@ -21,13 +22,7 @@ from numba.core import types
 from ..._jit import jit, jit_parallel
 from ...codes import PROTOCOL_LABELS, model_parts
 from ..analysis import online, oscillatory, recovery
-from ..analysis.observer import (
-    OBSERVER_ONLINE,
-    OBSERVER_OSCILLATORY,
-    OBSERVER_RECOVERY,
-    OBSERVERS,
-    STUDY_OBSERVER,
-)
+from ..analysis.observer import OBSERVERS, STUDY_OBSERVER
 from ..analysis.online import ANALYSIS_SETTINGS, FLOAT_FIELDS, INT_FIELDS
 from ..model.initial import case_shape, frame_from_angles, initial_state
 from ..model.layout import n_state, new_workspace
@@ -35,11 +30,6 @@ from ..model.params import N_PARAMS
 from ..ode.dense import N_DENSE
 from ..ode.registry import new_workspace as new_stepper_workspace
 from .loop import loop_constants, loop_for
-
-# The loop of each study observer: globals, for the per-case kernels to call.
-_loop_online = loop_for(OBSERVER_ONLINE)
-_loop_oscillatory = loop_for(OBSERVER_OSCILLATORY)
-_loop_recovery = loop_for(OBSERVER_RECOVERY)
 
 #: The settings vector of a chunk, in this order: the step loop's, then the observer's
 #: (:data:`SETTING_NAMES` for steady flows; :func:`setting_names` of a protocol).
@@ -89,8 +79,9 @@ def case_kernel(model, stepper):
 
     ``model`` (a ``codes.model_code``) and ``stepper`` (a ``codes.STEPPER_*``) are constants of
     the closure: the step loop is typed with literal values and compiles only that variant's and
-    that stepper's code. The closure's name spells them out (``_jit.jit``), so that each pair is
-    its own entry in numba's cache.
+    that stepper's code, with the studies' observer of the variant's protocol
+    (:func:`study_observer`). The closure's name spells them out (``_jit.jit``), so that each
+    pair is its own entry in numba's cache.
 
     Returns
     -------
@@ -101,73 +92,40 @@ def case_kernel(model, stepper):
     """
     dim, _, _, protocol = model_parts(model)
     observer = STUDY_OBSERVER[PROTOCOL_LABELS[protocol]]
-    factory = {OBSERVER_ONLINE: _steady_case_kernel, OBSERVER_OSCILLATORY: _oscillatory_case_kernel,
-               OBSERVER_RECOVERY: _recovery_case_kernel}[observer]
-    return factory(model, n_state(dim), *loop_constants(model, stepper))
+    module = _STUDY_MODULES[observer]
+    run_case = _case_code(model, n_state(dim), module.STATE_FRAME, module.STATE_LOG_AXES,
+                          *loop_constants(model, stepper))
+    # The observer's kernels are the globals the code calls, and its name is part of the
+    # kernel's: numba keys its cache by name, code and closure, not by globals.
+    scope = {**globals(), "new_observer_state": module.new_state,
+             "observed_loop": loop_for(observer)}
+    bound = FunctionType(run_case.__code__, scope, run_case.__name__, None, run_case.__closure__)
+    bound.__qualname__ = f"case_kernel.<locals>.run_case_{OBSERVERS[observer]}"
+    return jit(bound, allocates=True)
 
 
-def _steady_case_kernel(model, n, first, second, dim, material, protocol, stepper):
-    """:func:`case_kernel` with the steady flows' observer (:mod:`..analysis.online`)."""
+#: Bound by :func:`case_kernel` in each per-case kernel's globals: the observer's
+#: ``new_state`` and its step loop (``loop.loop_for``).
+new_observer_state = observed_loop = None
 
-    @jit(allocates=True)
+
+def _case_code(model, n, frame, log_axes, first, second, dim, material, protocol, stepper):
+    """The per-case kernel's code, closing over its constants (see :func:`case_kernel`)."""
+
     def run_case(shape, params, settings, fout, iout):
-        state = online.new_state(n)
-        e, mu_lab = state[4], state[13]  # the initial frame and axes go here
+        state = new_observer_state(n)
+        e, mu_lab = state[frame], state[log_axes]  # the initial frame and axes go here
         frame_from_angles(shape[2], shape[3], shape[4], e)
         case_shape(dim, shape[0], shape[1], mu_lab)
         y = np.empty(n)
         initial_state(dim, e, mu_lab, np.zeros((3, 3)), np.empty((3, 3)), y)
-        _loop_online(first, second, dim, material, protocol, stepper, model, params,
-                     new_workspace(), new_stepper_workspace(stepper, n), (state, fout, iout),
-                     settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
-                     np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n),
-                     np.empty(n), settings[T_END], settings[RTOL], settings[ATOL],
-                     settings[H_MAX], int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS],
-                     0.0)
-
-    return run_case
-
-
-def _oscillatory_case_kernel(model, n, first, second, dim, material, protocol, stepper):
-    """:func:`case_kernel` with the oscillatory flows' observer (:mod:`..analysis.oscillatory`)."""
-
-    @jit(allocates=True)
-    def run_case(shape, params, settings, fout, iout):
-        state = oscillatory.new_state(n)
-        e, mu_lab = state[oscillatory.STATE_FRAME], state[oscillatory.STATE_LOG_AXES]
-        frame_from_angles(shape[2], shape[3], shape[4], e)
-        case_shape(dim, shape[0], shape[1], mu_lab)
-        y = np.empty(n)
-        initial_state(dim, e, mu_lab, np.zeros((3, 3)), np.empty((3, 3)), y)
-        _loop_oscillatory(first, second, dim, material, protocol, stepper, model, params,
-                          new_workspace(), new_stepper_workspace(stepper, n), (state, fout, iout),
-                          settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
-                          np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n),
-                          np.empty(n), settings[T_END], settings[RTOL], settings[ATOL],
-                          settings[H_MAX], int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS],
-                          0.0)
-
-    return run_case
-
-
-def _recovery_case_kernel(model, n, first, second, dim, material, protocol, stepper):
-    """:func:`case_kernel` with the cessation observer (:mod:`..analysis.recovery`)."""
-
-    @jit(allocates=True)
-    def run_case(shape, params, settings, fout, iout):
-        state = recovery.new_state(n)
-        e, mu_lab = state[recovery.STATE_FRAME], state[recovery.STATE_LOG_AXES]
-        frame_from_angles(shape[2], shape[3], shape[4], e)
-        case_shape(dim, shape[0], shape[1], mu_lab)
-        y = np.empty(n)
-        initial_state(dim, e, mu_lab, np.zeros((3, 3)), np.empty((3, 3)), y)
-        _loop_recovery(first, second, dim, material, protocol, stepper, model, params,
-                       new_workspace(), new_stepper_workspace(stepper, n), (state, fout, iout),
-                       settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
-                       np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n),
-                       np.empty(n), settings[T_END], settings[RTOL], settings[ATOL],
-                       settings[H_MAX], int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS],
-                       0.0)
+        observed_loop(first, second, dim, material, protocol, stepper, model, params,
+                      new_workspace(), new_stepper_workspace(stepper, n), (state, fout, iout),
+                      settings[N_LOOP_SETTINGS:], y, np.empty(n), np.empty(n), np.empty(n),
+                      np.empty((N_DENSE, n)), np.zeros(3, dtype=np.int64), np.empty(n),
+                      np.empty(n), settings[T_END], settings[RTOL], settings[ATOL],
+                      settings[H_MAX], int(settings[MAX_STEPS]), settings[MAX_CPU_SECONDS],
+                      0.0)
 
     return run_case
 
