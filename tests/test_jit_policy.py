@@ -200,3 +200,35 @@ def test_the_batch_engine_compiles_each_kernel_once():
     assert len(parallel_runner().signatures) == 1
     assert len(case_kernel(2, STEPPER_DOP853).signatures) == 1
     assert case_kernel(2, STEPPER_DOP853) is case_kernel(2, STEPPER_DOP853)
+
+
+def _calls_helper(x):
+    return _helper(x) + 1
+
+
+_helper = None
+
+
+def test_a_rebound_copy_calls_its_own_globals_under_its_own_name():
+    doubled = _jit.rebound(_calls_helper, "calls_helper[doubled]", _helper=lambda x: 2 * x)
+    assert doubled(3) == 7 and doubled.__qualname__ == "calls_helper[doubled]"
+    assert _helper is None  # the module's own globals are untouched
+    negated = _jit.jit(_jit.rebound(_calls_helper, "calls_helper[negated]",
+                                    _helper=_jit.jit(lambda x: -x)), cache=False)
+    assert negated(3) == -2
+
+
+def test_each_study_observer_has_a_case_kernel_of_its_own_name():
+    # The per-case kernels of the three protocols share one code and differ in the observer
+    # kernels bound into their globals, which numba's cache does not see: their names must.
+    from softparticles.codes import PROTOCOL_LABELS, STEPPER_DOP853, model_code
+    from softparticles.kernels.analysis.observer import OBSERVERS, STUDY_OBSERVER
+    from softparticles.kernels.drivers.batch import case_kernel
+
+    names = {}
+    for protocol, label in enumerate(PROTOCOL_LABELS):
+        if label in STUDY_OBSERVER:
+            kernel = case_kernel(model_code(2, protocol=protocol), STEPPER_DOP853)
+            names[label] = kernel.py_func.__qualname__
+            assert f"run_case_{OBSERVERS[STUDY_OBSERVER[label]]}[" in names[label]
+    assert len(set(names.values())) == len(names) == len(STUDY_OBSERVER)

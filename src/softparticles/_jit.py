@@ -46,6 +46,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 from pathlib import Path
+from types import FunctionType
 
 import numba
 from numba.core import types
@@ -179,6 +180,20 @@ def forwarding(plain, target, *constants):
     namespace = {"target": target, **dict(zip(given, constants, strict=True))}
     exec(compile(source, f"<forwarding to {target}>", "exec"), namespace)
     return namespace["forward"]
+
+
+def rebound(func, qualname, **names):
+    """A copy of ``func`` (its code and closure) with the globals ``names`` bound to new values.
+
+    For one code compiled against several kernels it calls (the step loop against each
+    observer's). numba keys a function's cache by its qualified name, code and closure values,
+    never by its globals, so every binding gets its own ``qualname``.
+    """
+    copy = FunctionType(func.__code__, {**func.__globals__, **names}, func.__name__,
+                        func.__defaults__, func.__closure__)
+    copy.__qualname__ = qualname
+    copy.__doc__ = func.__doc__
+    return copy
 
 
 def jit_parallel(func=None, **overrides):

@@ -13,13 +13,12 @@ inputs, never on the thread count or the chunk it is in.
 from __future__ import annotations
 
 import functools
-from types import FunctionType
 
 import numba
 import numpy as np
 from numba.core import types
 
-from ..._jit import jit, jit_parallel
+from ..._jit import jit, jit_parallel, rebound
 from ...codes import PROTOCOL_LABELS, model_parts
 from ..analysis import online, oscillatory, recovery
 from ..analysis.observer import OBSERVERS, STUDY_OBSERVER
@@ -95,13 +94,9 @@ def case_kernel(model, stepper):
     module = _STUDY_MODULES[observer]
     run_case = _case_code(model, n_state(dim), module.STATE_FRAME, module.STATE_LOG_AXES,
                           *loop_constants(model, stepper))
-    # The observer's kernels are the globals the code calls, and its name is part of the
-    # kernel's: numba keys its cache by name, code and closure, not by globals.
-    scope = {**globals(), "new_observer_state": module.new_state,
-             "observed_loop": loop_for(observer)}
-    bound = FunctionType(run_case.__code__, scope, run_case.__name__, None, run_case.__closure__)
-    bound.__qualname__ = f"case_kernel.<locals>.run_case_{OBSERVERS[observer]}"
-    return jit(bound, allocates=True)
+    return jit(rebound(run_case, f"case_kernel.<locals>.run_case_{OBSERVERS[observer]}",
+                       new_observer_state=module.new_state, observed_loop=loop_for(observer)),
+               allocates=True)
 
 
 #: Bound by :func:`case_kernel` in each per-case kernel's globals: the observer's

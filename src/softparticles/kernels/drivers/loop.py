@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import functools
 import importlib
-import types
 
-from ..._jit import jit
+from ..._jit import jit, rebound
 from ...codes import STATUS_BUDGET, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK, model_parts
 from ..analysis.observer import OBSERVERS, RETRY, STOP
 from ..math.linalg import EPS, copy_vector
@@ -199,10 +198,7 @@ def loop_for(observer):
     but compiled into (and cached with) the kernel that calls it.
     """
     module = _OBSERVER_MODULES[observer]
-    scope = {**globals(), "observer_start": module.start, "observer_step": module.step,
-             "observer_finish": module.finish}
-    function = types.FunctionType(integrate_phases.__code__, scope, integrate_phases.__name__,
-                                  integrate_phases.__defaults__)
-    function.__qualname__ = f"integrate_phases[observer={OBSERVERS[observer]}]"
-    function.__doc__ = integrate_phases.__doc__
+    function = rebound(integrate_phases, f"integrate_phases[observer={OBSERVERS[observer]}]",
+                       observer_start=module.start, observer_step=module.step,
+                       observer_finish=module.finish)
     return jit(function, cache=False)
