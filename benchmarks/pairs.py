@@ -20,6 +20,7 @@ own ``benchmarks/bench_throughput.py`` builds the cases. Prints one JSON line pe
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import subprocess
@@ -80,12 +81,12 @@ def run_pairs(a: Path, b: Path, source: str, fresh_cache: bool) -> list[dict]:
     """Run ``source`` for ``a`` and ``b`` at once on cores 0/1, then on 1/0."""
     results = []
     for cores in ((0, 1), (1, 0)):
-        with tempfile.TemporaryDirectory() as cache_a, tempfile.TemporaryDirectory() as cache_b:
+        with contextlib.ExitStack() as stack:
             procs = []
-            for checkout, core, cache in ((a, cores[0], cache_a), (b, cores[1], cache_b)):
+            for checkout, core in ((a, cores[0]), (b, cores[1])):
                 env = dict(os.environ)
                 if fresh_cache:
-                    env["NUMBA_CACHE_DIR"] = cache
+                    env["NUMBA_CACHE_DIR"] = stack.enter_context(tempfile.TemporaryDirectory())
                 procs.append((checkout, core, _child(checkout, source, core, env)))
             for checkout, core, proc in procs:
                 out, err = proc.communicate()

@@ -18,7 +18,7 @@ studies' observer (:data:`STUDY_OBSERVER`) also has ``new_state(n)``, which allo
 member of ``obs`` (the per-case kernel passes ``(state, float_row, int_row)``), the slots
 ``STATE_FRAME`` and ``STATE_LOG_AXES`` of that state where the kernel writes the case's
 initial frame and log squared axes, and the names of its output row (``FLOAT_FIELDS``,
-``INT_FIELDS``) and of its settings (``SETTINGS``; ``ANALYSIS_SETTINGS`` in ``online``).
+``INT_FIELDS``) and of its settings (``SETTINGS``).
 """
 
 from __future__ import annotations

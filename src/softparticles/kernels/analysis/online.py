@@ -99,6 +99,8 @@ ANALYSIS_SETTINGS = ("transient", "periods", "steady_tol", "steady_hold", "max_a
                      "min_amplitude", "early_stop")
 (A_TRANSIENT, A_PERIODS, A_STEADY_TOL, A_STEADY_HOLD, A_MAX_ASPECT, A_MIN_AMPLITUDE,
  A_EARLY_STOP) = range(len(ANALYSIS_SETTINGS))
+#: The observer interface's name for them (``analysis.observer``).
+SETTINGS = ANALYSIS_SETTINGS
 
 SIGNALS = ("theta", "omega1", "omega2", "mu_int", "N1", "N2", "ln_aspect")
 N_SIG = len(SIGNALS)

@@ -20,7 +20,6 @@ from numba.core import types
 
 from ..._jit import jit, jit_parallel, rebound
 from ...codes import PROTOCOL_LABELS, model_parts
-from ..analysis import online, oscillatory, recovery
 from ..analysis.observer import OBSERVERS, STUDY_OBSERVER
 from ..analysis.online import ANALYSIS_SETTINGS, FLOAT_FIELDS, INT_FIELDS
 from ..model.initial import case_shape, frame_from_angles, initial_state
@@ -28,16 +27,13 @@ from ..model.layout import n_state, new_workspace
 from ..model.params import N_PARAMS
 from ..ode.dense import N_DENSE
 from ..ode.registry import new_workspace as new_stepper_workspace
-from .loop import loop_constants, loop_for
+from .loop import loop_constants, loop_for, observer_module
 
 #: The settings vector of a chunk, in this order: the step loop's, then the observer's
 #: (:data:`SETTING_NAMES` for steady flows; :func:`setting_names` of a protocol).
 LOOP_SETTINGS = ("t_end", "rtol", "atol", "max_steps", "h_max", "max_cpu_seconds")
 SETTING_NAMES = (*LOOP_SETTINGS, *ANALYSIS_SETTINGS)
 N_SETTINGS = len(SETTING_NAMES)
-#: The studies' observer modules, by observer code.
-_STUDY_MODULES = {OBSERVERS.index(module.__name__.rsplit(".", 1)[1]): module
-                  for module in (online, oscillatory, recovery)}
 T_END, RTOL, ATOL, MAX_STEPS, H_MAX, MAX_CPU_SECONDS = range(len(LOOP_SETTINGS))
 N_LOOP_SETTINGS = len(LOOP_SETTINGS)
 #: A case's initial shape, in this order: ``b/a``, ``c/a`` (1 in 2-D) and the angles theta,
@@ -58,13 +54,12 @@ def study_observer(protocol: str):
     if protocol not in STUDY_OBSERVER:
         raise ValueError(f"protocol: no study analysis of {protocol!r}; expected one of "
                          f"{', '.join(STUDY_OBSERVER)}")
-    return _STUDY_MODULES[STUDY_OBSERVER[protocol]]
+    return observer_module(STUDY_OBSERVER[protocol])
 
 
 def setting_names(protocol: str = "steady") -> tuple:
     """The names of the settings vector of a chunk under ``protocol``."""
-    module = study_observer(protocol)
-    return (*LOOP_SETTINGS, *(ANALYSIS_SETTINGS if module is online else module.SETTINGS))
+    return (*LOOP_SETTINGS, *study_observer(protocol).SETTINGS)
 
 
 def settings_vector(settings: dict, protocol: str = "steady") -> np.ndarray:
@@ -91,7 +86,7 @@ def case_kernel(model, stepper):
     """
     dim, _, _, protocol = model_parts(model)
     observer = STUDY_OBSERVER[PROTOCOL_LABELS[protocol]]
-    module = _STUDY_MODULES[observer]
+    module = observer_module(observer)
     run_case = _case_code(model, n_state(dim), module.STATE_FRAME, module.STATE_LOG_AXES,
                           *loop_constants(model, stepper))
     return jit(rebound(run_case, f"case_kernel.<locals>.run_case_{OBSERVERS[observer]}",

@@ -39,6 +39,11 @@ _OBSERVER_MODULES = tuple(importlib.import_module(f"..analysis.{name}", __packag
                           for name in OBSERVERS)
 
 
+def observer_module(observer):
+    """The module of the observer with code ``observer`` (``analysis.observer.OBSERVERS``)."""
+    return _OBSERVER_MODULES[observer]
+
+
 def loop_constants(model, stepper):
     """The leading, compile-time arguments of a loop (:func:`loop_for`) for a model variant.
 
@@ -197,7 +202,7 @@ def loop_for(observer):
     are literal arguments, so every variant has its own symbol; it is not cached on its own
     but compiled into (and cached with) the kernel that calls it.
     """
-    module = _OBSERVER_MODULES[observer]
+    module = observer_module(observer)
     function = rebound(integrate_phases, f"integrate_phases[observer={OBSERVERS[observer]}]",
                        observer_start=module.start, observer_step=module.step,
                        observer_finish=module.finish)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from ..._jit import jit
-from ...codes import STATUS_MAX_ASPECT, STATUS_OK, model_parts
+from ...codes import STATUS_MAX_ASPECT, STATUS_OK
 from ..analysis.observer import OBSERVER_SAMPLER
 from ..analysis.sampler import N_OBSERVABLES, OBSERVABLES, STRETCHED, new_state
 from ..model.layout import n_state, new_workspace
@@ -34,8 +34,8 @@ def trajectory_kernel(model, stepper):
         frame_out, mu_out, xi_out, theta_out, obs_out, stats, ln_max_aspect,
         max_cpu_seconds) -> status``, see :func:`integrate_trajectory`.
     """
-    n = n_state(model_parts(model)[0])
     first, second, dim, material, protocol, stepper = loop_constants(model, stepper)
+    n = n_state(dim)
 
     @jit(allocates=True)
     def run(params, y0, e0, mu0, t_out, rtol, atol, h_max, max_steps, h_fixed, y_out, frame_out,
